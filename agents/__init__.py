@@ -1,11 +1,15 @@
-"""Stable-Baselines3 residual agents on the model-free PD-QP (the ``[rl]`` extra).
+"""Stable-Baselines3 residual agents on the model-free PD-QP.
 
-- ``pdqp-train`` / :func:`train`: PPO, SAC or TD3 on a residual env (``pdqp_gym.wrappers``).
+- ``pdqp-train`` / :func:`train`: PPO, SAC or TD3 on a residual env (``pdqp_gym.wrappers``);
+  needs the ``[rl]`` extra (Stable-Baselines3 and torch).
 - :func:`make_controller`: a trained agent as a controller, ``u = ctrl(t, q, qd)``, for
-  ``pdqp-eval`` (specs beginning with ``residual``).
+  ``pdqp-eval`` (specs beginning with ``residual``). The shipped agents and everything
+  ``pdqp-train`` writes also exist in the portable format (:mod:`pdqp_gym.agents.portable`), run
+  by numpy: evaluating them needs neither torch nor Stable-Baselines3. A bare SB3 ``.zip`` needs
+  ``[rl]`` and, unless it is the package's own, ``trust=True`` (:mod:`pdqp_gym.agents.loading`).
 
 Importing this package is light: Stable-Baselines3 and torch load when an agent is trained or
-loaded, not before.
+an SB3 file is loaded, not before.
 """
 
 from __future__ import annotations
@@ -22,11 +26,14 @@ def train(**kwargs: Any):
     return _train(**kwargs)
 
 
-def make_controller(spec: str, env: Any):
-    """A trained agent as a controller for ``env`` (see :func:`pdqp_gym.agents.registry.make_controller`)."""
+def make_controller(spec: str, env: Any, trust: bool = False):
+    """A trained agent as a controller for ``env`` (see :func:`pdqp_gym.agents.registry.make_controller`).
+
+    ``trust=True`` allows an SB3 ``.zip`` from outside the package, whose loading can run code.
+    """
     from pdqp_gym.agents.registry import make_controller as _make
 
-    return _make(spec, env)
+    return _make(spec, env, trust=trust)
 
 
 def available(robot: str | None = None) -> list[str]:

@@ -107,7 +107,11 @@ class ResidualAgentController(Controller):
                "residual_scale": self.law.residual_scale, "u_max": self._u_max}  # fmt: skip
         out["pdqp"] = self.law.controller.parameters()
         out.update(
-            {k: v for k, v in self.info.items() if k in ("algo", "path", "timesteps", "seed", "command")}
+            {
+                k: v
+                for k, v in self.info.items()
+                if k in ("algo", "path", "format", "timesteps", "seed", "command")
+            }
         )
         return out
 

@@ -16,6 +16,8 @@ from typing import Any
 
 MEMBER = "pdqp_gym.json"
 FORMAT = "pdqp_gym.residual_agent/1"
+MAX_BYTES = 1 << 20
+"""A metadata member larger than this (1 MiB) is refused before it is inflated."""
 
 
 class AgentFileError(ValueError):
@@ -65,11 +67,55 @@ def read(path: str | Path) -> dict[str, Any]:
                     f"{path} has no {MEMBER}: it was not written by pdqp-train (a plain SB3 model does not "
                     "say which residual view it was trained on)", path,
                 )  # fmt: skip
+            if archive.getinfo(MEMBER).file_size > MAX_BYTES:
+                raise AgentFileError(f"{path}: its {MEMBER} is larger than {MAX_BYTES} bytes", path)
             meta = json.loads(archive.read(MEMBER).decode())
     except zipfile.BadZipFile:
         raise AgentFileError(f"{path} is not a .zip file (a Stable-Baselines3 model)", path) from None
-    if meta.get("format") != FORMAT:
-        raise AgentFileError(f"{path}: metadata format {meta.get('format')!r}, expected {FORMAT!r}", path)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise AgentFileError(f"{path}: its {MEMBER} is not valid JSON ({exc})", path) from None
+    return check(meta, path)
+
+
+_NUMBER = (int, float)
+SCHEMA: dict[str, Any] = {
+    "algo": str,
+    "wrapper": {
+        "robot": str,
+        "mode": str,
+        "policy_rate": _NUMBER,
+        "residual_scale": (int, float, list),
+        "u_max": list,
+        "previews": list,
+        "reference": str,
+        "controller": (dict, type(None)),
+        "observation": {"names": list, "scales": dict, "horizon": _NUMBER},
+    },
+}
+"""The keys (and JSON types) of the metadata that loading an agent reads."""
+
+
+def check(
+    meta: Any, path: str | Path, schema: dict[str, Any] | None = None, where: str = ""
+) -> dict[str, Any]:
+    """``meta`` if it has the format tag and every key of :data:`SCHEMA` with its type.
+
+    Else an ``AgentFileError`` that names the missing or mistyped key."""
+    if schema is None:
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+            found = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
+            raise AgentFileError(f"{path}: metadata format {found!r}, expected {FORMAT!r}", path)
+        schema = SCHEMA
+    for key, kind in schema.items():
+        name = f"{where}{key}"
+        if not isinstance(meta, dict) or key not in meta:
+            raise AgentFileError(f"{path}: its metadata has no {name!r}", path)
+        if isinstance(kind, dict):
+            check(meta[key], path, kind, f"{name}.")
+        elif not isinstance(meta[key], kind) or isinstance(meta[key], bool):
+            raise AgentFileError(
+                f"{path}: metadata {name!r} has the wrong type ({type(meta[key]).__name__})", path
+            )
     return meta
 
 

@@ -10,8 +10,13 @@ Specs (every one begins with ``residual``, the prefix the evaluation harness rou
   ``residual_sac_torque``; ``..._raw`` is the plain SB3 agent on raw torques (no QP), trained
   on the same view for the comparison.
 
-The shipped agents live in ``pdqp_gym/agents/data/<robot>/<name>.zip``; ``data/README.md``
-gives the command and seed that produced each.
+A path may also name a portable export (``path.policy.json``). For a ``.zip``, its portable export
+beside it is used when it exists (numpy, no torch); otherwise the ``.zip`` is loaded with
+Stable-Baselines3, which needs the ``[rl]`` extra and, for a file that is not the package's own,
+``trust=True`` (:mod:`pdqp_gym.agents.loading`).
+
+The shipped agents live in ``pdqp_gym/agents/data/<robot>/<name>.zip``, each with its portable
+export; ``data/README.md`` gives the command and seed that produced each.
 """
 
 from __future__ import annotations
@@ -23,8 +28,8 @@ from pathlib import Path
 from typing import Any
 
 from pdqp_gym.agents import metadata
-from pdqp_gym.agents.algorithms import ALGOS, algo_class
-from pdqp_gym.agents.metadata import AgentFileError
+from pdqp_gym.agents.algorithms import ALGOS
+from pdqp_gym.agents.loading import open_agent
 
 PREFIX = "residual"
 
@@ -93,8 +98,12 @@ def parse_spec(spec: str) -> tuple[str, str | None, str | None]:
     return name, algo, (path or None)
 
 
-def make_controller(spec: str, env: Any):
+def make_controller(spec: str, env: Any, trust: bool = False):
     """The agent ``spec`` (module docstring) as a controller for ``env`` (a pdqp_gym base env).
+
+    The policy comes from the agent's portable export when it exists (numpy, no torch), else
+    from its SB3 ``.zip``, which must be the package's own or trusted (``trust=True``; see
+    :mod:`pdqp_gym.agents.loading`: loading an SB3 file can run code).
 
     The controller builds the model-free PD-QP for ``env`` with the parameters saved in the
     agent, and checks that the env is the one the agent was trained for (robot, control rate
@@ -112,7 +121,8 @@ def make_controller(spec: str, env: Any):
         raise ValueError(f"make_controller needs a pdqp_gym env, got {type(base).__name__}")
     if path is None:
         path = shipped_path(name, robot)
-    meta = metadata.read(path)
+    agent = open_agent(path)  # reads JSON only; the policy loads at the end
+    meta = agent.meta
     if algo is not None and meta["algo"] != algo:
         raise ValueError(f"{path} holds a {meta['algo']} agent, the spec {spec!r} says {algo}")
     cfg = meta["wrapper"]
@@ -142,11 +152,8 @@ def make_controller(spec: str, env: Any):
     # longer evaluation episode shows the policy the same time signal it learned on.
     observation.horizon = float(saved_obs["horizon"])
     law = ResidualLaw(ctrl, cfg["mode"], base.u_max, cfg["residual_scale"])
-    try:
-        policy = algo_class(meta["algo"]).load(path, device="cpu")
-    except Exception as exc:  # noqa: BLE001 - SB3/torch errors become one clear error
-        raise AgentFileError(f"could not load {path} as a {meta['algo']} model: {exc}", path) from exc
-    info = {"algo": meta["algo"], "path": str(path), "timesteps": meta.get("timesteps"),
-            "seed": meta.get("seed"), "command": meta.get("command")}  # fmt: skip
+    policy = agent.load_policy(trust)
+    info = {"algo": meta["algo"], "path": str(agent.path), "format": agent.format,
+            **{k: meta.get(k) for k in ("timesteps", "seed", "command")}}  # fmt: skip
     return ResidualAgentController(policy, law, observation, substeps * base.control_dt, base.control_dt,
                                    name=name, info=info)  # fmt: skip

@@ -3,6 +3,7 @@
     python benchmarks/residual_agents.py train [--robot cartpole] [--only NAME ...]
     python benchmarks/residual_agents.py evaluate [--robot cartpole] [--runs DIR]
     python benchmarks/residual_agents.py ship [--robot cartpole]   # copy the models into the package
+    python benchmarks/residual_agents.py export                    # portable exports of the shipped agents
 
 ``train`` runs ``pdqp-train`` once per entry of :data:`RUNS` (one after the other, under ``nice``,
 each with a hard 10-minute wall-clock limit; its log beside the run), ``evaluate`` scores every
@@ -388,10 +389,12 @@ DATA = ROOT / "agents" / "data"
 
 
 def ship(robot: str, runs_dir: Path) -> None:
-    """Copy each run's model.zip to agents/data/<robot>/<name>.zip and record how it was made."""
+    """Copy each run's model.zip to agents/data/<robot>/<name>.zip, export it (portable format) and
+    record how it was made."""
     import shutil
 
     from pdqp_gym.agents import metadata
+    from pdqp_gym.agents.export import export_file
 
     (DATA / robot).mkdir(parents=True, exist_ok=True)
     for name in SHIPPED[robot]:
@@ -400,6 +403,7 @@ def ship(robot: str, runs_dir: Path) -> None:
             print(f"{name}: no model at {src}; not shipped")
             continue
         shutil.copyfile(src, DATA / robot / f"{name}.zip")
+        export_file(DATA / robot / f"{name}.zip")
         meta = metadata.read(src)
         bench = runs_dir / name / "benchmark_run.json"
         load = json.loads(bench.read_text())["load_before"] if bench.is_file() else "unknown"
@@ -410,6 +414,19 @@ def ship(robot: str, runs_dir: Path) -> None:
         (DATA / robot / f"{name}.json").write_text(json.dumps(entry, indent=2) + "\n")
         print(f"shipped {name} ({entry['bytes'] / 1024:.0f} KiB)")
     write_data_readme()
+
+
+def export_shipped() -> None:
+    """Write the portable export (``<name>.policy.json`` + ``.npz``) of every shipped .zip, in place.
+
+    The shipped files are the package's own, hence trusted; the export is byte-for-byte
+    reproducible, so rerunning this on unchanged agents changes no file.
+    """
+    from pdqp_gym.agents.export import export_file
+
+    for zip_path in sorted(DATA.glob("*/*.zip")):
+        json_path, npz_path = export_file(zip_path)
+        print(f"{zip_path.relative_to(ROOT)} -> {json_path.name}, {npz_path.name}")
 
 
 def write_data_readme() -> None:
@@ -423,15 +440,20 @@ def write_data_readme() -> None:
         "`pdqp-eval --controllers mf_pdqp,<name>`. Names ending in `_torque` add the residual to the QP's",
         "output; `_raw` is a plain SB3 agent on raw torques (no QP); the others filter it through the QP.",
         "",
+        "Each `<name>.zip` has its portable export, `<name>.policy.json` + `<name>.policy.npz`, written by",
+        "`python benchmarks/residual_agents.py export`: the weights and the forward pass, which",
+        "`make_controller` runs with numpy alone (no torch, nothing unpickled; `pdqp_gym.agents.portable`).",
+        "",
         "| robot | name | command | seed | env steps | training wall-clock [s] | load (1/5/15 min) | "
         "size [KiB] |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for path in sorted(DATA.glob("*/*.json")):
+    notes_files = sorted(p for p in DATA.glob("*/*.json") if not p.name.endswith(".policy.json"))
+    for path in notes_files:
         e = json.loads(path.read_text())
         lines.append(f"| {e['robot']} | `{e['name']}` | `{e['command']}` | {e['seed']} | {e['env_steps']} | "
                      f"{e['train_wall_s']} | {e['load_before']} | {e['bytes'] / 1024:.0f} |")  # fmt: skip
-    notes = sorted({json.loads(p.read_text()).get("note", "") for p in DATA.glob("*/*.json")} - {""})
+    notes = sorted({json.loads(p.read_text()).get("note", "") for p in notes_files} - {""})
     if notes:
         lines += ["", *(f"Note on the biped agents: {n}." for n in notes)]
     (DATA / "README.md").write_text("\n".join(lines) + "\n")
@@ -439,7 +461,7 @@ def write_data_readme() -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate", "ship"))
+    parser.add_argument("command", choices=("train", "evaluate", "ship", "export"))
     parser.add_argument("--robot", default="cartpole", choices=sorted(RUNS))
     parser.add_argument("--runs", default=str(ROOT / "runs" / "residual_benchmark"), help="run folders")
     parser.add_argument("--only", nargs="*", help="train only these runs")
@@ -452,6 +474,8 @@ def main() -> int:
         train(args.robot, runs_dir, args.only)
     elif args.command == "ship":
         ship(args.robot, runs_dir)
+    elif args.command == "export":
+        export_shipped()
     else:
         evaluate(args.robot, runs_dir, reuse=args.reuse)
     return 0
