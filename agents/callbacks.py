@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from pdqp_gym.agents import metadata
+from pdqp_gym.agents.export import export
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
 EVAL_COLUMNS = ["timesteps", "wall_s", "train_wall_s", "episodes", "rmse_mean", "rmse_max", "return_mean",
@@ -57,7 +58,8 @@ class MetadataCheckpoint(CheckpointCallback):
     """SB3's ``CheckpointCallback`` (model and replay buffer every ``save_freq`` calls), plus metadata.
 
     Every saved .zip gets the run's metadata (``pdqp_gym.agents.metadata``) with its own step
-    count, so any checkpoint loads as a controller.
+    count and its portable export (``pdqp_gym.agents.export``), so any checkpoint loads as a
+    controller, without torch.
     """
 
     def __init__(
@@ -71,6 +73,7 @@ class MetadataCheckpoint(CheckpointCallback):
         path = Path(self._checkpoint_path(extension="zip"))
         self.model.save(path)
         metadata.write(path, {**self._meta(), "timesteps": int(self.num_timesteps)})
+        export(self.model, path)
         if getattr(self.model, "replay_buffer", None) is not None:
             self.model.save_replay_buffer(self._checkpoint_path("replay_buffer_", extension="pkl"))
         self._prune()

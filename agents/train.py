@@ -13,7 +13,9 @@ writes into ``--out``:
   evaluation seeds (never used by the training envs) every ``--eval-every`` env steps, with the
   wall-clock time (``pdqp_gym.agents.callbacks.EVAL_COLUMNS``);
 - ``monitor/``: SB3 Monitor files of the training episodes; ``tb/`` with ``--tensorboard``;
-- ``model.zip``: the final agent (``pdqp-eval --controllers residual_<algo>:OUT/model.zip``).
+- ``model.zip``: the final agent (``pdqp-eval --controllers residual_<algo>:OUT/model.zip``), and
+  its portable export ``model.policy.json`` + ``model.policy.npz`` (``pdqp_gym.agents.portable``:
+  what ``pdqp-eval`` loads, with numpy alone); each checkpoint has its export too.
 
 ``kill <pid>`` (SIGTERM) and Ctrl-C save a last checkpoint before exiting; ``--max-minutes`` stops
 training at a wall-clock limit (the model is saved as usual).
@@ -114,6 +116,7 @@ def train(
     from pdqp_gym.agents import metadata
     from pdqp_gym.agents.algorithms import algo_class
     from pdqp_gym.agents.callbacks import MetadataCheckpoint, TrackingEvaluation, WallClockLimit
+    from pdqp_gym.agents.export import export
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
@@ -239,6 +242,7 @@ def train(
     model.save(final)
     metadata.write(final, {**meta(), "timesteps": int(model.num_timesteps), "wall_s": evaluation.wall_s,
                            "train_wall_s": evaluation.wall_s - evaluation.eval_s})  # fmt: skip
+    export(model, final)  # model.policy.json + .npz: loads with numpy alone, unpickles nothing
     elapsed = time.perf_counter() - start
     print(f"trained {algo} ({config['mode']}) for {model.num_timesteps} env steps in {elapsed:.0f} s "
           f"(this process); model: {final}; learning curve: {out / 'evaluations.csv'}")  # fmt: skip
