@@ -53,6 +53,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--rerun", metavar="EPISODE_ID", help="rerun one episode of --out and compare with its row"
     )
+    p.add_argument(
+        "--trust-agent-file",
+        action="store_true",
+        help="load the SB3 .zip files that --controllers names although they are not pdqp_gym's own: loading "
+        "one unpickles it, which runs any code its author put in it (docs/reliability.md); a portable "
+        "export (.policy.json) needs no trust",
+    )
     p.add_argument("--list", action="store_true", help="list presets, envs and controllers, then exit")
     return p
 
@@ -207,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.report:
                 summary(report(args.out))
                 return 0
-            stored, new, diff = rerun(args.out, args.rerun)
+            stored, new, diff = rerun(args.out, args.rerun, trust_agent_files=args.trust_agent_file)
             if diff:
                 for c in diff:
                     print(f"{c}: recorded {stored[c]!r}, rerun {new[c]!r}")
@@ -233,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             report=not args.no_report,
             command=["pdqp-eval", *(sys.argv[1:] if argv is None else argv)],
+            trust_agent_files=args.trust_agent_file,
         )
         summary(result)
         return 1 if result.failed and result.failed == len(result.episodes) else 0

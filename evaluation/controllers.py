@@ -35,6 +35,7 @@ is one):
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 from typing import Any
 
@@ -56,6 +57,23 @@ def _agents_module():
         return importlib.import_module("pdqp_gym.agents")
     except ImportError as exc:  # pragma: no cover - the package always ships agents/
         raise SpecError(f"learned agents need pdqp_gym.agents, which failed to import: {exc}") from None
+
+
+def agent_file(spec: str) -> str | None:
+    """The file an agent spec names (``residual_ppo:PATH`` -> ``PATH``); None for a shipped name or a QP."""
+    return (spec.partition(":")[2] or None) if is_agent(spec) else None
+
+
+def trusting(specs: list[str], trust: bool):
+    """A context in which the agent files of ``specs`` may be unpickled (``trust``), here and in workers.
+
+    The trust boundary is ``pdqp_gym.agents.loading``; without ``trust`` this context does nothing.
+    """
+    if not trust:
+        return contextlib.nullcontext()
+    from pdqp_gym.agents.loading import trusted
+
+    return trusted(sorted({f for f in map(agent_file, specs) if f}))
 
 
 def agent_controllers(robot: str) -> list[str]:

@@ -103,6 +103,7 @@ def run_sweep(
     progress: bool = True,
     report: bool = True,
     command: list[str] | None = None,
+    trust_agent_files: bool = False,
 ) -> SweepResult:
     """Run ``sweep`` (a :class:`Sweep` or a preset name) into ``out_dir``, resuming what is there.
 
@@ -115,10 +116,17 @@ def run_sweep(
         progress: show a progress bar with ETA (stderr).
         report: write the leaderboard and figures at the end.
         command: the command line, recorded in ``sweep.json``.
+        trust_agent_files: allow the SB3 ``.zip`` files the sweep's agent specs name, although they
+            are not the package's own (loading one unpickles it, which can run code; a portable
+            export needs no trust). ``pdqp-eval --trust-agent-file``.
     """
     start = time.perf_counter()
     sweep = preset(sweep) if isinstance(sweep, str) else sweep
     episodes, notes = sweep.plan()
+    if trust_agent_files:
+        with controllers.trusting([ep.controller for ep in episodes], True):
+            return run_sweep(sweep, out_dir, workers=workers, backend=backend, ray_address=ray_address,
+                             progress=progress, report=report, command=command)  # fmt: skip
     out = Path(out_dir) if out_dir is not None else DEFAULT_ROOT / sweep.name
     if backend not in backends.BACKENDS:
         raise unknown("backend", backend, list(backends.BACKENDS))
@@ -212,10 +220,13 @@ def report(out_dir: str | Path, title: str | None = None) -> SweepResult:
     return result
 
 
-def rerun(out_dir: str | Path, episode_id: str) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
+def rerun(
+    out_dir: str | Path, episode_id: str, trust_agent_files: bool = False
+) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
     """Run a recorded episode again from ``OUT/episodes.jsonl``: ``(stored_row, new_row, differing columns)``.
 
     Only deterministic columns are compared (timings always differ). Nothing is written.
+    ``trust_agent_files`` as in :func:`run_sweep`.
     """
     from pdqp_gym.evaluation.episode import run_episode
     from pdqp_gym.evaluation.storage import read_results
@@ -228,7 +239,8 @@ def rerun(out_dir: str | Path, episode_id: str) -> tuple[dict[str, Any], dict[st
     episode = Episode.from_dict(configs[episode_id]["episode"])
     if episode.episode_id != episode_id:
         raise SpecError(f"episode {episode_id!r}: its recorded spec hashes to {episode.episode_id} (edited?)")
-    new, _ = run_episode(episode)
+    with controllers.trusting([episode.controller], trust_agent_files):
+        new, _ = run_episode(episode)
     stored = rows[episode_id]
     diff = [c for c in DETERMINISTIC_COLUMNS if not nan_equal(stored[c], new[c])]
     return stored, new, diff
