@@ -65,3 +65,28 @@ def test_no_top_level_baselines_name():
     assert pdqp_gym.baselines.__name__ == "pdqp_gym.baselines"
     spec = importlib.util.find_spec("baselines")
     assert spec is None or "pdqp_gym" not in str(spec.origin), "baselines/ leaked as a top-level package"
+
+
+def test_ci_runs_the_readme_main_command_read_from_the_readme():
+    """`.ci/run` reads the main command out of README.md and runs it as written, so the two cannot drift."""
+    command = readme_command("main-command")
+    assert command.startswith("pip install .") and "pdqp-eval" in command
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'main_command="$(readme_block main-command)"' in ci
+    assert 'eval "$main_command"' in ci
+    assert command not in ci  # read from the README, not copied into the script
+
+
+def test_every_shipped_agent_file_is_package_data():
+    import fnmatch
+
+    patterns = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    globs = patterns["pdqp_gym.agents"]
+    data = ROOT / "agents" / "data"
+    files = [p.relative_to(ROOT / "agents").as_posix() for p in data.rglob("*") if p.is_file()]
+    assert any(f.endswith(".policy.npz") for f in files) and any(f.endswith(".policy.json") for f in files)
+    for f in files:
+        assert any(fnmatch.fnmatch(f, g) for g in globs), f"{f} is not in pyproject's package-data"
+    for zip_path in data.glob("*/*.zip"):  # every shipped agent ships in the portable format
+        stem = zip_path.with_suffix("")
+        assert stem.with_suffix(".policy.json").is_file() and stem.with_suffix(".policy.npz").is_file()

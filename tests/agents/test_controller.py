@@ -55,23 +55,27 @@ def harness_episode(ctrl, mass_scale: float, seed: int, steps: int | None = None
     return np.array(qs), math.sqrt(sq / n)
 
 
+@pytest.mark.parametrize("fmt", ["portable", "sb3"])
 @pytest.mark.parametrize("mode", ["reference", "torque", "raw"])
-def test_controller_reproduces_the_training_env_bit_for_bit(agents, mode):
+def test_controller_reproduces_the_training_env_bit_for_bit(agents, mode, fmt):
+    """The harness's loop and the residual env, driven by the same policy, agree bit for bit."""
     from stable_baselines3 import PPO
 
     path = agents[mode]
-    model = PPO.load(path, device="cpu")
+    ctrl = make_controller(f"residual_ppo:{path}", CartPoleTrackEnv())
+    assert ctrl.info["format"] == "portable"  # pdqp-train wrote the export; it is preferred
+    if fmt == "sb3":
+        ctrl.policy = PPO.load(path, device="cpu")
     env = gym.make("pdqp_gym/CartPoleTrackResidual-v0", mode=mode, mass_scale=2.0, horizon=H).unwrapped
     obs, info = env.reset(seed=11)
     wrapper_q = []
     for _ in range(50):  # 1 s
-        action, _ = model.predict(obs, deterministic=True)
+        action, _ = ctrl.policy.predict(obs, deterministic=True)
         obs, _, terminated, _, info = env.step(action)
         wrapper_q.append(info["q"].copy())
         if terminated:  # the raw agent, barely trained, drops the pole
             break
     env.close()
-    ctrl = make_controller(f"residual_ppo:{path}", CartPoleTrackEnv())
     qs, _ = harness_episode(ctrl, 2.0, 11, steps=1000)
     k = len(qs) // 20  # full agent periods; a termination ends the last one early in both loops
     np.testing.assert_array_equal(qs[19::20][:k], np.array(wrapper_q)[:k])
@@ -82,13 +86,12 @@ def test_controller_reproduces_the_training_env_bit_for_bit(agents, mode):
 
 
 def test_training_and_evaluation_rmse_agree(agents):
-    from stable_baselines3 import PPO
-
     path = agents["reference"]
+    ctrl = make_controller(f"residual:{path}", CartPoleTrackEnv())
     env = gym.make("pdqp_gym/CartPoleTrackResidual-v0", mass_scale=1.7, horizon=H).unwrapped
-    trained = rollout(PPO.load(path, device="cpu"), env, seed=5)
+    trained = rollout(ctrl.policy, env, seed=5)
     env.close()
-    _, rmse = harness_episode(make_controller(f"residual:{path}", CartPoleTrackEnv()), 1.7, 5)
+    _, rmse = harness_episode(ctrl, 1.7, 5)
     assert rmse == pytest.approx(trained["rmse"], rel=1e-12)
 
 
