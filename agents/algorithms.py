@@ -69,15 +69,18 @@ def check_algo(algo: str) -> str:
     return algo
 
 
+RL_MISSING = "pdqp_gym.agents needs Stable-Baselines3 and torch: pip install 'pdqp-gym[rl]'"
+"""The error of training, or of loading an SB3 .zip, without the ``[rl]`` extra."""
+
+
 def algo_class(algo: str):
     """The SB3 class of ``algo`` (imports Stable-Baselines3, hence torch)."""
     algo = check_algo(algo)
     try:
         import stable_baselines3 as sb3
-    except ImportError as exc:  # pragma: no cover - depends on the install
-        raise ImportError(
-            "pdqp_gym.agents needs Stable-Baselines3 and torch: pip install 'pdqp-gym[rl]'"
-        ) from exc
+        import torch  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(RL_MISSING) from exc
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 

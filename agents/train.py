@@ -39,7 +39,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from pdqp_gym.agents.algorithms import ALGOS, build, check_algo, hyperparameters
+from pdqp_gym.agents.algorithms import ALGOS, algo_class, build, check_algo, hyperparameters
 
 from pdqp_gym.wrappers.residual import MODES, check_mode
 
@@ -112,9 +112,9 @@ def train(
     verbose: int = 0,
 ) -> Path:
     """Train an agent; returns the path of the final ``model.zip`` (module docstring: files)."""
+    algo_class(algo)  # without the [rl] extra: ImportError naming the pip command
     import torch
     from pdqp_gym.agents import metadata
-    from pdqp_gym.agents.algorithms import algo_class
     from pdqp_gym.agents.callbacks import MetadataCheckpoint, TrackingEvaluation, WallClockLimit
     from pdqp_gym.agents.export import export
     from stable_baselines3.common.env_util import make_vec_env
@@ -321,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
               eval_seeds=_seeds(args.eval_seeds),
               resume=args.resume, tensorboard=args.tensorboard, progress_bar=not args.no_progress,
               torch_threads=args.torch_threads, max_minutes=args.max_minutes, command=command)  # fmt: skip
-    except (FileExistsError, FileNotFoundError, ValueError) as exc:
+    except (FileExistsError, FileNotFoundError, ValueError, ImportError) as exc:
         print(f"pdqp-train: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -142,3 +142,24 @@ def test_a_portable_export_needs_no_trust_and_refuses_a_zip_it_was_not_made_from
     assert ctrl.info["format"] == "portable"
     assert not marker.exists()
     env.close()
+
+
+def test_without_the_rl_extra_a_bare_zip_and_training_name_the_pip_command(tmp_path, monkeypatch):
+    """Simulates a plain install: Stable-Baselines3 and torch fail to import."""
+    from pdqp_gym.agents.metadata import AgentFileError
+    from pdqp_gym.agents.train import main as train_main
+
+    monkeypatch.delenv(TRUST_ENV, raising=False)
+    for module in ("stable_baselines3", "torch"):
+        monkeypatch.setitem(__import__("sys").modules, module, None)  # import raises ImportError
+    bare = tmp_path / "bare.zip"
+    bare.write_bytes(shipped_path("residual_ppo", "cartpole").read_bytes())
+    env = gym.make("pdqp_gym/CartPoleTrack-v0")
+    with pytest.raises(AgentFileError, match=r"pip install 'pdqp-gym\[rl\]'"):
+        make_controller(f"residual_ppo:{bare}", env, trust=True)
+    with pytest.raises(UntrustedAgentFileError):  # untrusted: refused before SB3 is needed
+        make_controller(f"residual_ppo:{bare}", env)
+    assert make_controller("residual_ppo", env).info["format"] == "portable"  # the shipped one runs
+    env.close()
+    assert train_main(["--algo", "ppo", "--steps", "128", "--out", str(tmp_path / "run")]) == 2
+    assert not (tmp_path / "run").exists()
