@@ -179,7 +179,7 @@ def read(path: str | Path) -> tuple[dict[str, Any], PortablePolicy]:
     Reads JSON and ``.npy`` arrays only (``allow_pickle=False``), checks everything the module
     docstring lists, and raises :class:`PortableFormatError` with the reason otherwise.
     """
-    json_path, npz_path = paths(path)
+    json_path, _ = paths(path)
     doc = _read_json(json_path)
     _check_document(doc, json_path)
     weights = doc["weights"]
