@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 from pdqp_gym.baselines.base import Controller, check_delta_weight, check_k0, diagonal_gain
-from pdqp_gym.baselines.gains import check_gains
+from pdqp_gym.baselines.gains import check_gains, gravity_bound, inertia_bound
 
 from pdqp_gym.models import RobotModel
 from pdqp_gym.qp import ClfBoxQP
@@ -121,10 +121,19 @@ class PDQPController(PDController):
         super().__init__(model, reference, Kp, Kd, k0, u_max)
         self.delta_weight = check_delta_weight(delta_weight)
         self.solver = solver
-        check = check_gains(self._kp, self._kd, self._k0)
+        # The paper's conditions: for the model-free QP Theorem 1 with k1 = 5 c_q, c_q ≥ sup‖G‖ of (28)
+        # for the model given (the robot as the controller knows it; a heavier robot needs more); for
+        # the model-based QP (17) and (19) with the right model. gains.py derives both.
+        if self.uses_model:
+            terms, guarantee = {"k1": None, "D_max": inertia_bound(model)}, "(17) and (19)"
+        else:
+            c_q = gravity_bound(model)
+            terms, guarantee = {"k1": 5.0 * c_q}, f"Theorem 1 with c_q = sup‖G‖ = {c_q:.4g} of {model!r}"
+        check = check_gains(self._kp, self._kd, self._k0, **terms)
         if not check.ok:  # legal, but outside the paper's guarantee: say so
             warnings.warn(
-                f"{type(self).__name__}: {'; '.join(check.violations)} (Theorem 1 with k1 = 0)", stacklevel=2
+                f"{type(self).__name__}: gains outside {guarantee}: {'; '.join(check.violations)}",
+                stacklevel=2,
             )
 
     def solve_qp(self, e, ed, q, u_ref: list[float], psi1: list[float], psi0: float) -> list[float]:

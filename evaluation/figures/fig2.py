@@ -1,19 +1,29 @@
-"""Fig. 2 analog: the cart-pole under IO-QP and both PD-QPs with a right and a 3× wrong inertia.
+"""Fig. 2 analog: the cart-pole under IO-QP, both PD-QPs, plain PD and IO linearisation, with a right and
+a 3× wrong inertia; and where IO-QP's failure at 3× begins.
 
     python -m pdqp_gym.evaluation.figures.fig2 --out docs/figures
 
-Writes ``fig2.png`` (the default controllers, IO-QP with ε = 0.1) and ``fig2_io_qp_eps0.5.png``
-(IO-QP with ε = 0.5, where the paper's claim that IO-QP fails at 3× reproduces; see
-docs/results.md). Panels: x(t), θ(t) at mass scale 1 (dotted) and 3 (solid), and V(t) of each
-controller's own CLF at mass scale 3 (log scale). Initial state (2 m, 0.8 rad, 0, 0): the torque
-limits bind during the first part of the transient. Also writes ``fig2_summary.csv`` (end state
-of every run) and ``fig2_io_qp_eps.csv``: IO-QP at mass scale 1 and 3 against ε, from both
-documented initial states (A = (0.5 m, 0.3 rad), B = (2 m, 0.8 rad)); both tables are printed.
+Writes (docs/results.md explains every number):
+
+- ``fig2.png``: the default controllers (IO-QP ε = 0.1) from B = (2 m, 0.8 rad, 0, 0), where the torque
+  limits bind during the first part of the transient. Panels: x(t), θ(t) at mass scale 1 (dotted) and
+  3 (solid), and V(t) of each QP's own CLF at mass scale 3 (log scale).
+- ``fig2_summary.csv``: end state and largest CLF slack δ of every run of ``fig2.png``, from A = (0.5 m,
+  0.3 rad, 0, 0) and from B.
+- ``fig2_io_qp_eps.csv``: IO-QP against ε at mass scales 1 and 3 from A and B, 30 s runs.
+- ``fig2_io_qp_boundary.csv``: the ε where IO-QP stops converging at 3×, by bisection from A and from B
+  (60 s runs; "converges" = max |e| over the last 5 s ≤ 0.05), beside the small-signal estimate.
+- ``fig2_io_qp_offset.csv``: IO-QP's steady offset at 3×, ε = 0.1, at 15 s and 30 s, δ weight 1000 and 1e6.
+- ``fig2_io_qp_boundary.png``: θ(t) and |e|(t) at 3× for ε on both sides of the boundary.
+
+The small-signal estimates (:func:`io_qp_rest_gain`, :func:`io_qp_eps_boundary`, :func:`io_qp_offset`,
+:func:`io_qp_rest_state`) read P, γ, ε and the δ weight from the IO-QP and D, G from the nominal model.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -22,41 +32,184 @@ from pdqp_gym.baselines import make
 
 import pdqp_gym  # noqa: F401
 
-INITIAL_STATE = [2.0, 0.8, 0.0, 0.0]
-CONTROLLERS = {"io_qp": "IO-QP", "mb_pdqp": "model-based PD-QP", "mf_pdqp": "model-free PD-QP"}
-COLORS = {"io_qp": "tab:red", "mb_pdqp": "tab:blue", "mf_pdqp": "tab:green"}
-WIDTHS = {"io_qp": 1.5, "mb_pdqp": 3.0, "mf_pdqp": 1.2}  # the PD-QPs nearly coincide: wide under narrow
+STATES = {"A": [0.5, 0.3, 0.0, 0.0], "B": [2.0, 0.8, 0.0, 0.0]}
+INITIAL_STATE = STATES["B"]
+CONTROLLERS = {
+    "io_qp": "IO-QP",
+    "mb_pdqp": "model-based PD-QP",
+    "mf_pdqp": "model-free PD-QP",
+    "pd": "PD (27), clipped",
+    "io_linearization": "IO linearisation (37)",
+}
+QPS = ("io_qp", "mb_pdqp", "mf_pdqp")
+COLORS = {"io_qp": "tab:red", "mb_pdqp": "tab:blue", "mf_pdqp": "tab:green", "pd": "black",
+          "io_linearization": "tab:purple"}  # fmt: skip
+WIDTHS = {
+    "io_qp": 1.5,
+    "mb_pdqp": 3.5,
+    "mf_pdqp": 2.0,
+    "pd": 0.8,
+    "io_linearization": 1.5,
+}  # nearly equal: wide under narrow
+CONVERGED = 0.05
+"""|e| = |(x, θ)| bound over the last 5 s that counts as converged at 3× [m, rad mixed]: the closed-loop
+tests' tolerance at 3× (tests/baselines/test_closed_loop.py)."""
+BOUNDARY_HORIZON = 60.0
+"""Length of the bisection's runs [s]: near the boundary the pole's rest stiffness is small and the
+approach slow (at ε = 0.11, |e| is still 0.1 after 8 s)."""
 
 
 def simulate(
     name: str, mass_scale: float, x0: list[float] = INITIAL_STATE, horizon: float = 10.0, **params
 ) -> dict[str, np.ndarray]:
-    """t, q (x, θ) and V along one closed-loop run from ``x0`` (no early termination)."""
+    """t, q (x, θ), V and δ along one closed-loop run from ``x0`` (no early termination)."""
     env = gym.make(
         "pdqp_gym/CartPole-v0", mass_scale=mass_scale, horizon=horizon, theta_limit=1e3, x_limit=1e3
     )
     ctrl = make(name, env, **params)
     _, info = env.reset(seed=0, options={"initial_state": x0})
-    t, q, V = [], [], []
+    t, q, V, delta = [], [], [], []
     done = False
     while not done:
         u = ctrl(info["t"], info["q"], info["qd"])
         t.append(info["t"])
         q.append(info["q"])
         V.append(ctrl.diagnostics.V)
+        delta.append(ctrl.diagnostics.delta)
         _, _, terminated, truncated, info = env.step(u)
         done = terminated or truncated
     env.close()
-    return {"t": np.array(t), "q": np.array(q), "V": np.array(V)}
+    return {"t": np.array(t), "q": np.array(q), "V": np.array(V), "delta": np.array(delta)}
 
 
+def summary(r: dict[str, np.ndarray], last: float = 2.0) -> dict[str, float]:
+    """Error figures of one run: |e| = |(x, θ)| final, max over the last ``last`` s, max over the run; final
+    V; the largest CLF slack δ (0 for the laws without a QP)."""
+    err = np.linalg.norm(r["q"], axis=1)
+    n = int(round(last / 1e-3))
+    return {"final_error": float(err[-1]), f"max_error_last_{last:g}s": float(err[-n:].max()),
+            "max_error": float(err.max()), "final_theta": float(r["q"][-1, 1]), "final_V": float(r["V"][-1]),
+            "max_delta": float(np.max(r["delta"]))}  # fmt: skip
+
+
+# ---------------------------------------------------------------- the small-signal picture of IO-QP at 3×
+def _io_qp(eps: float, delta_weight: float = 1000.0):
+    env = gym.make("pdqp_gym/CartPole-v0")
+    ctrl = make("io_qp", env, eps=eps, delta_weight=delta_weight)
+    env.close()
+    return ctrl
+
+
+def io_qp_rest_gain(eps: float) -> float:
+    """k∞ [s⁻²]: at rest (ẏ = 0), away from the origin, IO-QP's μ is −k∞ y.
+
+    At η = (y, 0): V = yᵀP11 y/ε², L_F V = 0, L_G V = 2 P21 y/ε, and the CLF row is active. With
+    |L_G V|² ≫ 1/w the QP's μ is the min-norm −(L_F V + γV) L_G Vᵀ / |L_G V|², so for P11 = p11 I,
+    P21 = p21 I (the CARE of the double integrator, Q = I: p11 = √3, p21 = 1):
+    k∞ = γ p11 / (2 p21 ε) = p11 / (2 p21 λmax(P) ε²) = 0.317/ε².
+    """
+    ctrl = _io_qp(eps)
+    m = ctrl.m
+    p11, p21 = ctrl.P[0, 0], ctrl.P[m, 0]
+    if not (np.allclose(ctrl.P[:m, :m], p11 * np.eye(m)) and np.allclose(ctrl.P[m:, :m], p21 * np.eye(m))):
+        raise ValueError("the estimate needs P11 and P21 multiples of I (Q = I)")
+    return float(ctrl.gamma * p11 / (2.0 * p21 * ctrl.eps))
+
+
+def gravity_stiffness(mass_scale: float = 3.0) -> float:
+    """(1 − 1/s) λmax(−D(0)⁻¹ ∂G/∂q(0)) [s⁻²]: how hard the uncompensated gravity pulls the pole off
+    upright in the nominal inversion's true dynamics q̈ = μ/s − (1 − 1/s) D⁻¹ G (at rest, uniform mass
+    scale s). For the cart-pole λmax = (m1 + m2) g / (m1 l) = 11.77 s⁻².
+    """
+    from pdqp_gym.models import load
+
+    model, h = load("cartpole"), 1e-6
+    dG = np.column_stack([(model.G(h * e) - model.G(-h * e)) / (2 * h) for e in np.eye(model.n)])
+    K = -np.linalg.solve(model.D(np.zeros(model.n)), dG)
+    return float((1.0 - 1.0 / mass_scale) * np.linalg.eigvals(K).real.max())
+
+
+def io_qp_eps_boundary(mass_scale: float = 3.0) -> float:
+    """Small-signal ε* [s]: IO-QP holds the pole upright at rest only while k∞/s > (1 − 1/s) λmax, i.e.
+    ε < ε* = √(0.317 / (s · gravity_stiffness(s))). 0.116 s at 3×."""
+    k_eps2 = io_qp_rest_gain(1.0)  # k∞ ε², independent of ε
+    return math.sqrt(k_eps2 / (mass_scale * gravity_stiffness(mass_scale)))
+
+
+def io_qp_offset(eps: float, mass_scale: float = 3.0, delta_weight: float = 1000.0) -> float:
+    """Small-signal steady offset |y| [m, rad mixed] of IO-QP for ε < ε*: the soft row's gain vanishes.
+
+    The QP splits the row between μ and δ as |L_G V|² : 1/w, so at rest
+    μ = −k∞ y / (1 + ε² / (4 w p21² |y|²)): near the origin, where |L_G V|² < 1/w, δ is the cheaper way
+    to meet the row and μ's gain falls like |y|². The pole rests where that gain, divided by s, equals
+    the gravity stiffness: |y| = ε / (2 p21 √(w (ρ − 1))), ρ = k∞ / (s · gravity_stiffness(s)). The offset
+    scales as 1/√w.
+    """
+    ctrl = _io_qp(eps, delta_weight)
+    rho = io_qp_rest_gain(eps) / (mass_scale * gravity_stiffness(mass_scale))
+    if rho <= 1.0:
+        return math.inf  # beyond ε*: no small rest offset, the pole settles far off upright
+    p21 = ctrl.P[ctrl.m, 0]
+    return float(eps / (2.0 * p21 * math.sqrt(delta_weight * (rho - 1.0))))
+
+
+def io_qp_rest_state(eps: float, mass_scale: float = 3.0) -> np.ndarray:
+    """Where the pole comes to rest for ε > ε* (large-signal, |L_G V|² ≫ 1/w): the first q = (x, θ), θ > 0,
+    with k∞ q = −(s − 1) D(q)⁻¹ G(q), the nominal inversion's true static balance (the torque box does not
+    bind there). D and G do not depend on x, so x follows from the first row and θ is the first sign change
+    of the second on a 0.01 rad grid, refined by Brent's method. Returns (x, θ) [m, rad]; (0, 0) when ε < ε*.
+    """
+    from scipy.optimize import brentq
+
+    from pdqp_gym.models import load
+
+    model, k = load("cartpole"), io_qp_rest_gain(eps)
+
+    def pull(th: float) -> np.ndarray:  # −(s − 1) D⁻¹ G at (0, θ)
+        q = np.array([0.0, th])
+        return -(mass_scale - 1.0) * np.linalg.solve(model.D(q), model.G(q))
+
+    grid = np.arange(0.01, math.pi, 0.01)
+    f = np.array([k * th - pull(th)[1] for th in grid])
+    if f[0] > 0.0:
+        return np.zeros(2)  # the rest gain beats gravity at small θ: no rest state off upright
+    i = int(np.argmax(f > 0.0))
+    th = brentq(lambda v: k * v - pull(v)[1], grid[i - 1], grid[i], xtol=1e-10)
+    return np.array([pull(th)[0] / k, th])
+
+
+# ---------------------------------------------------------------- the closed-loop boundary
+def io_qp_converges(
+    eps: float, x0: list[float], mass_scale: float = 3.0, horizon: float = BOUNDARY_HORIZON
+) -> dict:
+    """One IO-QP run: converged = max |e| over the last 5 s ≤ :data:`CONVERGED`."""
+    s = summary(simulate("io_qp", mass_scale, x0, horizon, eps=eps), last=5.0)
+    return {"eps": eps, **s, "converged": s["max_error_last_5s"] <= CONVERGED}
+
+
+def io_qp_eps_bisection(
+    x0: list[float], lo: float = 0.1, hi: float = 0.2, tol: float = 0.005, mass_scale: float = 3.0
+) -> tuple[float, float, list[dict]]:
+    """Bisection for the ε where IO-QP stops converging: ``(lo, hi, runs)`` with lo converging, hi not,
+    hi − lo ≤ ``tol``. Checks that the starting bracket brackets."""
+    runs = [io_qp_converges(lo, x0, mass_scale), io_qp_converges(hi, x0, mass_scale)]
+    if not (runs[0]["converged"] and not runs[1]["converged"]):
+        raise RuntimeError(f"[{lo}, {hi}] does not bracket the boundary: {runs}")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        runs.append(io_qp_converges(mid, x0, mass_scale))
+        lo, hi = (mid, hi) if runs[-1]["converged"] else (lo, mid)
+    return lo, hi, runs
+
+
+# ---------------------------------------------------------------- figures
 def plot(runs: dict, title: str, path: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
     for name, label in CONTROLLERS.items():
         for scale, style in ((1.0, ":"), (3.0, "-")):
             r = runs[name, scale]
@@ -64,12 +217,15 @@ def plot(runs: dict, title: str, path: Path) -> Path:
             kw = {"color": COLORS[name], "lw": WIDTHS[name]}
             axes[0].plot(r["t"], r["q"][:, 0], style, label=f"{label}, {suffix}", **kw)
             axes[1].plot(r["t"], r["q"][:, 1], style, **kw)
-        r = runs[name, 3.0]
-        axes[2].semilogy(r["t"], np.maximum(r["V"], 1e-12), color=COLORS[name], lw=WIDTHS[name], label=label)
+        if name in QPS:
+            r = runs[name, 3.0]
+            axes[2].semilogy(
+                r["t"], np.maximum(r["V"], 1e-12), color=COLORS[name], lw=WIDTHS[name], label=label
+            )
     axes[0].set(xlabel="t [s]", ylabel="x [m]", title="cart position")
     axes[1].set(xlabel="t [s]", ylabel="θ [rad]", title="pole angle")
-    axes[2].set(xlabel="t [s]", ylabel="V (each controller's CLF)", title="V at 3× inertia")
-    axes[0].legend(fontsize=7)
+    axes[2].set(xlabel="t [s]", ylabel="V (each QP's CLF)", title="V at 3× inertia")
+    axes[0].legend(fontsize=6.5)
     axes[2].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -81,11 +237,44 @@ def plot(runs: dict, title: str, path: Path) -> Path:
     return path
 
 
-def summary(r: dict[str, np.ndarray]) -> dict[str, float]:
-    """Error figures of one run: |e| = |(x, θ)| final, max over the last 2 s, max over the run."""
-    err = np.linalg.norm(r["q"], axis=1)
-    return {"final_error": float(err[-1]), "max_error_last_2s": float(err[-2000:].max()),
-            "max_error": float(err.max()), "final_V": float(r["V"][-1])}  # fmt: skip
+def plot_boundary(runs: dict[float, dict], eps_star: float, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.3))
+    cmap = plt.get_cmap("coolwarm")
+    values = sorted(runs)
+    for i, eps in enumerate(values):
+        r = runs[eps]
+        converged = summary(r, last=5.0)["max_error_last_5s"] <= CONVERGED
+        side = f"|e| ≤ {CONVERGED:g} at the end" if converged else "rests off upright"
+        kw = {"color": cmap(i / max(len(values) - 1, 1)), "lw": 1.4}
+        axes[0].plot(r["t"], r["q"][:, 1], label=f"ε = {eps:g} ({side})", **kw)
+        axes[1].semilogy(r["t"], np.linalg.norm(r["q"], axis=1), **kw)
+        rest = io_qp_rest_state(eps)[1]
+        if rest > 0.0:  # the small-signal rest angle beyond ε*
+            axes[0].axhline(rest, color=kw["color"], ls=":", lw=1.0)
+    axes[0].set(xlabel="t [s]", ylabel="θ [rad]", title="pole angle (dotted: predicted rest angle)")
+    axes[1].set(xlabel="t [s]", ylabel="|(x, θ)|", title="error (log)")
+    axes[0].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle(
+        f"IO-QP at 3× inertia from (2 m, 0.8 rad): both sides of the boundary "
+        f"(small-signal ε* = {eps_star:.4f} s)"
+    )
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _print(title: str, table) -> None:
+    print(f"\n{title}")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
 
 
 def make_figure(out_dir: Path) -> list[Path]:
@@ -94,38 +283,61 @@ def make_figure(out_dir: Path) -> list[Path]:
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    paths, rows = [], []
-    for suffix, io_params in (("", {}), ("_io_qp_eps0.5", {"eps": 0.5})):
-        runs = {
-            (name, scale): simulate(name, scale, **(io_params if name == "io_qp" else {}))
-            for name in CONTROLLERS
-            for scale in (1.0, 3.0)
-        }
-        eps = io_params.get("eps", 0.1)
-        title = f"Cart-pole from (2 m, 0.8 rad): dotted = right model, solid = inertia × 3 (IO-QP ε = {eps})"
-        paths.append(plot(runs, title, out_dir / f"fig2{suffix}.png"))
-        for (name, scale), r in runs.items():
-            if suffix and name != "io_qp":
-                continue
-            rows.append({"controller": name, "io_qp_eps": eps if name == "io_qp" else None,
-                         "mass_scale": scale, **summary(r)})  # fmt: skip
+    paths = []
+
+    rows = []
+    for label, x0 in STATES.items():
+        runs = {(name, scale): simulate(name, scale, x0) for name in CONTROLLERS for scale in (1.0, 3.0)}
+        if label == "B":
+            title = "Cart-pole from (2 m, 0.8 rad): dotted = right model, solid = inertia × 3 (IO-QP ε = 0.1)"
+            paths.append(plot(runs, title, out_dir / "fig2.png"))
+        rows += [{"initial_state": label, "controller": name, "mass_scale": scale, **summary(r)}
+                 for (name, scale), r in runs.items()]  # fmt: skip
     table = pd.DataFrame(rows)
     table.to_csv(out_dir / "fig2_summary.csv", index=False)
     paths.append(out_dir / "fig2_summary.csv")
-    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    _print("Fig. 2 runs (10 s; |e| = |(x, θ)|):", table)
 
     sweep = []
-    for label, x0 in (("A", [0.5, 0.3, 0.0, 0.0]), ("B", INITIAL_STATE)):
-        for eps in (0.05, 0.1, 0.2, 0.5, 1.0):
+    for label, x0 in STATES.items():
+        for eps in (0.05, 0.1, 0.11, 0.12, 0.15, 0.2, 0.5, 1.0):
             for scale in (1.0, 3.0):
-                sweep.append({"initial_state": label, "eps": eps, "mass_scale": scale,
-                              **summary(simulate("io_qp", scale, x0, eps=eps))})  # fmt: skip
+                r = summary(simulate("io_qp", scale, x0, 30.0, eps=eps), last=5.0)
+                sweep.append({"initial_state": label, "eps": eps, "mass_scale": scale, **r,
+                              "converged": r["max_error_last_5s"] <= CONVERGED})  # fmt: skip
     sweep = pd.DataFrame(sweep)
     sweep.to_csv(out_dir / "fig2_io_qp_eps.csv", index=False)
     paths.append(out_dir / "fig2_io_qp_eps.csv")
-    print("\nIO-QP against ε (|e| = |(x, θ)|; 'converged' = max |e| over the last 2 s ≤ 0.05):")
-    sweep["converged"] = sweep["max_error_last_2s"] <= 0.05
-    print(sweep.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    _print(f"IO-QP against ε (30 s; converged = max |e| over the last 5 s ≤ {CONVERGED}):", sweep)
+
+    eps_star = io_qp_eps_boundary(3.0)
+    boundary = []
+    for label, x0 in STATES.items():
+        lo, hi, runs = io_qp_eps_bisection(x0)
+        boundary += [
+            {"initial_state": label, "lo": lo, "hi": hi, "small_signal_eps": eps_star, **r} for r in runs
+        ]
+    boundary = pd.DataFrame(boundary)
+    boundary.to_csv(out_dir / "fig2_io_qp_boundary.csv", index=False)
+    paths.append(out_dir / "fig2_io_qp_boundary.csv")
+    title = f"IO-QP's ε boundary at 3× (bisection, {BOUNDARY_HORIZON:g} s runs; small-signal {eps_star:.5f}):"
+    _print(title, boundary)
+
+    offset = []
+    for label, x0 in STATES.items():
+        for w in (1000.0, 1e6):
+            r = simulate("io_qp", 3.0, x0, 30.0, eps=0.1, delta_weight=w)
+            err = np.linalg.norm(r["q"], axis=1)
+            offset.append({"initial_state": label, "delta_weight": w, "error_15s": float(err[15000]),
+                           "error_30s": float(err[-1]), "estimate": io_qp_offset(0.1, 3.0, w)})  # fmt: skip
+    offset = pd.DataFrame(offset)
+    offset.to_csv(out_dir / "fig2_io_qp_offset.csv", index=False)
+    paths.append(out_dir / "fig2_io_qp_offset.csv")
+    _print("IO-QP's steady offset at 3×, ε = 0.1:", offset)
+
+    runs = {eps: simulate("io_qp", 3.0, INITIAL_STATE, BOUNDARY_HORIZON, eps=eps)
+            for eps in (0.1, 0.11, 0.115, 0.117, 0.12, 0.15)}  # fmt: skip
+    paths.append(plot_boundary(runs, eps_star, out_dir / "fig2_io_qp_boundary.png"))
     return paths
 
 

@@ -156,6 +156,9 @@ def test_another_reference_warns(agents):
     long = _CartPoleTrackEnv()  # another horizon: the phase entry keeps the training horizon, no warning
     with warnings.catch_warnings():
         warnings.simplefilter("error")
+        warnings.filterwarnings(
+            "ignore", message=".*outside Theorem 1"
+        )  # the default gains' documented warning
         assert make_controller(f"residual:{agents['reference']}", long).observation.horizon == H
     long.close()
     with pytest.warns(UserWarning, match="trained on reference"):

@@ -3,21 +3,29 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from pdqp_gym.baselines import available, make
 from pdqp_gym.baselines.gains import (
+    cartpole_theorem1_bound,
     check_gains,
+    gravity_bound,
+    inertia_bound,
     k0_bound_eq17,
     k0_bound_theorem1,
     remark1_gains,
     remark1_ultimate_bound_terms,
+    remark1_v_min,
+    theorem1_ball_radius,
     theorem1_constants,
+    theorem1_gains,
 )
 
-from pdqp_gym.models import load
+from pdqp_gym.models import GRAVITY, load
+from pdqp_gym.models.cartpole import L_POLE, M_POLE
 
 
 def test_k0_bounds_by_hand():
@@ -26,6 +34,11 @@ def test_k0_bounds_by_hand():
     assert k0_bound_theorem1(100.0, 20.0, 10.0) == pytest.approx(100 * 10 / 400)
     assert k0_bound_theorem1(100.0, 5.0, 10.0) == 0.0
     assert theorem1_constants(2.0) == (10.0, 12.0, 4.0)
+
+
+def _lambda_32(kp, kd, k1, alpha):
+    """Λ of (32)."""
+    return np.array([[kp, kd], [kd, (kd - k1) / alpha]])
 
 
 def test_remark1_gains_shrink_the_ultimate_bound():
@@ -38,18 +51,69 @@ def test_remark1_gains_shrink_the_ultimate_bound():
         remark1_gains(0.5, 0.0, 1.0)
 
 
-def test_default_cartpole_gains_satisfy_the_papers_conditions():
-    model = load("cartpole")
-    D_max = max(np.linalg.norm(model.D([0.0, th]), 2) for th in np.linspace(-np.pi, np.pi, 61))
-    check = check_gains(100.0, 20.0, 1.0, D_max=D_max)
-    assert check.ok, check.violations
-    assert check.bounds["theorem1"] == pytest.approx(5.0)
-    bad = check_gains(100.0, 20.0, 6.0, D_max=D_max)
-    assert not bad.ok and any("theorem1" in v for v in bad.violations)
-    assert not check_gains(100.0, 20.0, 0.0).ok  # Theorem 1 needs k0 > 0
+@pytest.mark.parametrize("eps, k1", [(10.0, 2.0), (10.0, 147.15), (1.5, 49.05)])
+def test_remark1_needs_v_above_its_bound_for_lambda_positive(eps, k1):
+    """Λ ≻ 0 at α = k0 = ε/v with (33) exactly when v > (ε + k1)²/ε² (derived in gains.remark1_v_min)."""
+    v_min = remark1_v_min(eps, k1)
+    assert v_min == pytest.approx((eps + k1) ** 2 / eps**2, rel=1e-15)
+    for v, positive in ((v_min * 1.001, True), (v_min * 0.999, False)):
+        lam = np.linalg.eigvalsh(_lambda_32(eps * eps, eps + k1, k1, eps / v))
+        assert (lam.min() > 0) == positive, (v, lam)
+    kp, kd, k0 = remark1_gains(eps, k1, v_min * 1.001)
+    assert k0 < k0_bound_theorem1(kp, kd, k1)
+    for v in (v_min, 0.999 * v_min, 1.0):
+        with pytest.raises(ValueError, match=r"v > \(eps \+ k1\)\^2 / eps\^2 = "):
+            remark1_gains(eps, k1, v)
+
+
+@pytest.mark.parametrize("mass_scale", [1.0, 3.0])
+def test_theorem1_c_q_of_the_cartpole_is_its_gravity_bound(mass_scale):
+    """(28) over the envs' region (|θ| ≤ π/2, speeds ≤ 50), regulation: c_q = s m2 g l, the G term."""
+    bound = cartpole_theorem1_bound(mass_scale)
+    np.testing.assert_allclose(bound.c_q, mass_scale * M_POLE * GRAVITY * L_POLE, rtol=1e-12)
+    assert bound.terms["G"] == bound.c_q and bound.terms["Ddot_e"] < bound.c_q / 9  # ≤ s m2 l
+    assert bound.terms["D_qdd_d"] == 0.0 and bound.terms["C_qd_d"] == 0.0  # q_d = 0
+    np.testing.assert_allclose(bound.k1, 5.0 * mass_scale * 9.81, rtol=1e-12)  # 49.05, 147.15
+    assert gravity_bound(load("cartpole", mass_scale=mass_scale)) == pytest.approx(bound.c_q, rel=1e-12)
+
+
+def test_default_cartpole_gains_fail_theorem1_and_meet_17_and_19():
+    """The defaults (K_p = 100, K_d = 20, k0 = 1) violate Theorem 1's k_d > k1 = 5 c_q for the nominal
+    robot (k1 = 49.05) and for the 3× one (147.15); they meet the model-based QP's (17) and (19)."""
+    for mass_scale in (1.0, 3.0):
+        k1 = cartpole_theorem1_bound(mass_scale).k1
+        check = check_gains(100.0, 20.0, 1.0, k1=k1)
+        assert not check.ok and check.bounds["theorem1"] == 0.0
+        assert any("k_d > k1" in v for v in check.violations), check.violations
+    D_max = inertia_bound(load("cartpole"))
+    np.testing.assert_allclose(D_max, 6.19258, atol=1e-5)  # λmax of [[6, 1], [1, 1]] at θ = 0
+    model_based = check_gains(100.0, 20.0, 1.0, k1=None, D_max=D_max)
+    assert model_based.ok, model_based.violations
+    assert model_based.bounds == pytest.approx({"V_positive": math.sqrt(100 / D_max), "eq19": 20 / D_max})
+    bad = check_gains(100.0, 20.0, 6.0, k1=None, D_max=D_max)
+    assert not bad.ok and any("eq19" in v for v in bad.violations)
+    assert not check_gains(100.0, 20.0, 0.0, k1=None).ok  # the paper needs k0 > 0
     # Unequal gains: positivity of V needs the *smallest* K_p entry (eq. (17) prints ‖K_p‖).
-    uneven = check_gains([100.0, 1.0], [20.0, 20.0], 1.0, D_max=4.0)
+    uneven = check_gains([100.0, 1.0], [20.0, 20.0], 1.0, k1=None, D_max=4.0)
     assert uneven.bounds["V_positive"] == pytest.approx(0.5) and not uneven.ok
+
+
+def test_admissible_cartpole_gains_meet_h1_h2_and_the_proofs_constants():
+    """Remark 1 with ε = 10 for the 3× plant: K_p = 100, K_d = 157.15, k0 = 0.0202 meet (H1), (H2) for every
+    true mass scale up to 3, and k0 ‖D_e‖ ≤ c_q (the proof's step to (30)). The ball (32) leaves open is
+    still huge: |(e, ė)| ≥ 1500 (docs/results.md)."""
+    bound = cartpole_theorem1_bound(3.0)
+    g = theorem1_gains(bound.c_q, eps=10.0)
+    np.testing.assert_allclose([g["Kp"], g["Kd"], g["k0"]], [100.0, 157.15, 0.020246], atol=1e-6)
+    check = check_gains(g["Kp"], g["Kd"], g["k0"], k1=bound.k1, D_max=bound.terms["D"])
+    assert check.ok, check.violations
+    assert g["k0"] * bound.terms["D"] <= bound.c_q
+    lam = np.linalg.eigvalsh(_lambda_32(g["Kp"], g["Kd"], bound.k1, g["k0"]))
+    assert lam.min() > 0  # Λ ≻ 0 at α = k0, hence for every α ≤ k0
+    r = theorem1_ball_radius(g["Kp"], g["Kd"], g["k0"], bound.c_q)
+    assert 1500.0 < r < 1600.0
+    with pytest.raises(ValueError, match="violate Theorem 1"):
+        theorem1_ball_radius(100.0, 20.0, 1.0, bound.c_q)
 
 
 @pytest.mark.parametrize("env_id", ["pdqp_gym/CartPole-v0", "pdqp_gym/CartPoleTrack-v0"])
@@ -85,7 +149,15 @@ def test_make_errors_and_overrides(make_env):
         make("pd", gym_env)
 
 
-def test_pd_qp_warns_when_k0_leaves_theorem1(make_env):
+def test_pd_qp_constructors_warn_with_the_real_k1(make_env):
+    """The model-free PD-QP checks Theorem 1 with k1 = 5 sup‖G‖ of its model (49.05 for the cart-pole):
+    the defaults (K_d = 20) warn, gains that meet (H1), (H2) do not. The model-based one checks (17), (19)."""
     env = make_env("pdqp_gym/CartPole-v0")
-    with pytest.warns(UserWarning, match="theorem1"):
-        make("mf_pdqp", env, k0=6.0)  # k0 < k_p / k_d = 5 is Theorem 1's condition with k1 = 0
+    with pytest.warns(UserWarning, match=r"outside Theorem 1 .*k_d > k1 = 5 c_q: k_d = 20, k1 = 49\.05"):
+        make("mf_pdqp", env)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make("mf_pdqp", env, **theorem1_gains(cartpole_theorem1_bound(3.0).c_q))
+        make("mb_pdqp", env)  # k0 = 1 < (19)'s 3.23 and (17)'s 4.02
+    with pytest.warns(UserWarning, match="outside \\(17\\) and \\(19\\).*eq19: needs k0 < 3.2"):
+        make("mb_pdqp", env, k0=6.0)
