@@ -8,9 +8,17 @@ Cart-pole (both envs), chosen from the nominal model before any closed-loop run:
   the paper's "larger oscillations"). PD needs K_p,θ > 3 m2 g l = 29.4 N·m/rad to hold the pole
   at × 3. A unit error asks for 100 N or N·m, the torque limit, so the limits bind for initial
   errors beyond ~1.
-- ``k0 = 1.0``: inside every bound the paper gives for the nominal cart-pole: (17)
-  k0 ≤ √(‖K_p‖/‖D‖) ≈ 4.0, Theorem 1 with k1 = 0: k0 < k_p/k_d = 5, and (19)'s
-  K_d − α D ≻ 0: α ≤ k0 < k_d/‖D‖ ≈ 3.2 (``pdqp_gym.baselines.gains`` computes them).
+- ``k0 = 1.0``: inside the model-based PD-QP's bounds for the nominal cart-pole, (17)
+  k0 ≤ √(‖K_p‖/‖D‖) ≈ 4.0 and (19)'s K_d − α D ≻ 0: α ≤ k0 < k_d/‖D‖ ≈ 3.2.
+- **These gains do not meet Theorem 1** (the model-free PD-QP's guarantee). It needs
+  k_d > k1 = 5 c_q with c_q ≥ sup‖G‖ of (28) for the *true* robot: c_q = m2 g l = 9.81 N·m nominal,
+  29.4 N·m at mass scale 3, so k1 = 49.05 and 147.15, while K_d = 20 (with k1 = 0, which describes
+  a robot without gravity, the condition would read k0 < k_p/k_d = 5). They were chosen before any
+  closed-loop run and are kept: the PD-QPs converge with them (docs/results.md), and the
+  model-free PD-QP's constructor warns that they are outside Theorem 1. Gains that meet (H1) and
+  (H2) for true mass scales up to 3, from Remark 1 with ε = 10: K_p = 100, K_d = 157.15,
+  k0 = 0.0202 (``pdqp_gym.baselines.gains.theorem1_gains``); what they do: docs/results.md.
+  ``pdqp_gym.baselines.gains`` computes every bound.
 - ``delta_weight = 1000`` (Table III); ``u_max`` = the URDF's 100 N, 100 N·m (the paper's).
 - PD + gravity (20) uses the PD gains; IO linearisation (37): μ = −K_p y − K_d ẏ with
   K_p = 100 s⁻², K_d = 20 s⁻¹ (critically damped ÿ = μ at ω = 10 rad/s).
@@ -45,7 +53,8 @@ CARTPOLE: dict[str, dict] = {
 # (1/(A)_ii for the input-to-acceleration map A),
 #   model-based: D̄_y = 1 / diag(J_y D⁻¹ J_yᵀ)(q0) on the phase outputs (39) [kg·m²],
 #   model-free:  D̄_a = 1 / diag(Bᵀ D⁻¹ B)(q0) on the actuated joints (35) [kg·m²],
-# k0 = ω/4 = 25 s⁻¹, inside (17), Theorem 1 (k0 < k_p/k_d = ω/2 with k1 = 0) and (19) (k0_bounds);
+# k0 = ω/4 = 25 s⁻¹, inside (17), (19) and Λ of (32) with k1 = 0 (k0 < k_p/k_d = ω/2) (k0_bounds); Theorem
+# 1 covers only fully actuated robots, so for the biped these are the paper's conditions, not a guarantee;
 # IO-QPs ε = 1/ω = 0.01 s (the RES-CLF's LQR loop ÿ = −y/ε² − √3 ẏ/ε has the same bandwidth), Q = I;
 # robust IO-QP bounds from biped5_robust_bounds() (true mass scale in [1, 3], rounded up).
 # tests/baselines/test_biped_defaults.py recomputes every number here.

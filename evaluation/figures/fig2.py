@@ -15,6 +15,9 @@ Writes (docs/results.md explains every number):
   (60 s runs; "converges" = max |e| over the last 5 s ≤ 0.05), beside the small-signal estimate.
 - ``fig2_io_qp_offset.csv``: IO-QP's steady offset at 3×, ε = 0.1, at 15 s and 30 s, δ weight 1000 and 1e6.
 - ``fig2_io_qp_boundary.png``: θ(t) and |e|(t) at 3× for ε on both sides of the boundary.
+- ``fig2_theorem1.csv``: the model-free PD-QP with the default gains and with gains that meet Theorem 1's
+  (H1), (H2): which hypotheses hold, the CLF slack δ ((H3) fails where δ > 0), the error
+  (:func:`theorem1_runs`).
 
 The small-signal estimates (:func:`io_qp_rest_gain`, :func:`io_qp_eps_boundary`, :func:`io_qp_offset`,
 :func:`io_qp_rest_state`) read P, γ, ε and the δ weight from the IO-QP and D, G from the nominal model.
@@ -202,6 +205,57 @@ def io_qp_eps_bisection(
     return lo, hi, runs
 
 
+# ---------------------------------------------------------------- Theorem 1's hypotheses in closed loop
+def theorem1_runs() -> list[dict]:
+    """The model-free PD-QP with the default gains and with gains that meet (H1), (H2) (Remark 1 with
+    ε = 10 for the nominal robot, ε = 2, 5, 10, 40 for true mass scales up to 3), from A and B (10 s) and
+    on CartPoleTrack-v0 (seed 0, 10 s), at mass scales 1 and 3. Per run: whether (H1), (H2) hold for the
+    robot simulated, the largest δ and the steps with δ > 1e-8 ((H3) fails there), the error, and the
+    radius (32) leaves open for that robot."""
+    from pdqp_gym.baselines.defaults import CARTPOLE
+    from pdqp_gym.baselines.gains import (
+        cartpole_theorem1_bound,
+        check_gains,
+        theorem1_ball_radius,
+        theorem1_gains,
+    )
+
+    c_q1, c_q3 = cartpole_theorem1_bound(1.0).c_q, cartpole_theorem1_bound(3.0).c_q
+    gain_sets = {"default": {k: CARTPOLE["mf_pdqp"][k] for k in ("Kp", "Kd", "k0")},
+                 "Remark 1, ε = 10, s ≤ 1": theorem1_gains(c_q1, eps=10.0)}  # fmt: skip
+    for eps in (2.0, 5.0, 10.0, 40.0):
+        gain_sets[f"Remark 1, ε = {eps:g}, s ≤ 3"] = theorem1_gains(c_q3, eps=eps)
+    rows = []
+    for label, g in gain_sets.items():
+        for scale in (1.0, 3.0):
+            bound = cartpole_theorem1_bound(scale)
+            ok = check_gains(g["Kp"], g["Kd"], g["k0"], k1=bound.k1).ok
+            radius = theorem1_ball_radius(g["Kp"], g["Kd"], g["k0"], bound.c_q) if ok else math.nan
+            for start in ("A", "B", "track"):
+                env_id = "pdqp_gym/CartPoleTrack-v0" if start == "track" else "pdqp_gym/CartPole-v0"
+                env = gym.make(env_id, mass_scale=scale)
+                ctrl = make("mf_pdqp", env, **g)
+                _, info = env.reset(
+                    seed=0, options=None if start == "track" else {"initial_state": STATES[start]}
+                )
+                err, delta, done = [], [], False
+                while not done:
+                    u = ctrl(info["t"], info["q"], info["qd"])
+                    delta.append(ctrl.diagnostics.delta)
+                    _, _, terminated, truncated, info = env.step(u)
+                    err.append(float(np.linalg.norm(info["error"])))
+                    done = terminated or truncated
+                env.close()
+                err, delta = np.array(err), np.array(delta)
+                rows.append({"gains": label, **g, "mass_scale": scale, "c_q": bound.c_q, "k1": bound.k1,
+                             "H1_H2": ok, "ball_radius": radius, "start": start,
+                             "end": info["termination_reason"],
+                             "max_delta": float(delta.max()), "delta_steps": int((delta > 1e-8).sum()),
+                             "final_error": float(err[-1]), "max_error_last_2s": float(err[-2000:].max()),
+                             "rms_last_5s": float(np.sqrt(np.mean(err[-5000:] ** 2)))})  # fmt: skip
+    return rows
+
+
 # ---------------------------------------------------------------- figures
 def plot(runs: dict, title: str, path: Path) -> Path:
     import matplotlib
@@ -334,6 +388,21 @@ def make_figure(out_dir: Path) -> list[Path]:
     offset.to_csv(out_dir / "fig2_io_qp_offset.csv", index=False)
     paths.append(out_dir / "fig2_io_qp_offset.csv")
     _print("IO-QP's steady offset at 3×, ε = 0.1:", offset)
+
+    from pdqp_gym.baselines.gains import cartpole_theorem1_bound
+
+    from pdqp_gym.envs.cartpole_v0 import DEFAULT_TRACK_REFERENCE
+
+    print("\nc_q of (28) for the true cart-pole (pdqp_gym.baselines.gains.cartpole_theorem1_bound):")
+    for scale in (1.0, 3.0):
+        for ref in (None, DEFAULT_TRACK_REFERENCE):
+            bound = cartpole_theorem1_bound(scale, ref, times=np.linspace(0.0, 4.0, 17))
+            terms = ", ".join(f"{k} {v:.4g}" for k, v in bound.terms.items())
+            print(f"  {bound.region}: c_q = {bound.c_q:.4g}, k1 = {bound.k1:.4g} ({terms})")
+    theorem1 = pd.DataFrame(theorem1_runs())
+    theorem1.to_csv(out_dir / "fig2_theorem1.csv", index=False)
+    paths.append(out_dir / "fig2_theorem1.csv")
+    _print("Model-free PD-QP and Theorem 1's hypotheses (10 s; track = CartPoleTrack-v0, seed 0):", theorem1)
 
     runs = {eps: simulate("io_qp", 3.0, INITIAL_STATE, BOUNDARY_HORIZON, eps=eps)
             for eps in (0.1, 0.11, 0.115, 0.117, 0.12, 0.15)}  # fmt: skip
