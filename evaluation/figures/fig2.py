@@ -357,14 +357,21 @@ def make_figure(out_dir: Path) -> list[Path]:
         for eps in (0.05, 0.1, 0.11, 0.12, 0.15, 0.2, 0.5, 1.0):
             for scale in (1.0, 3.0):
                 r = summary(simulate("io_qp", scale, x0, 30.0, eps=eps), last=5.0)
+                heavy = scale > 1.0  # the small-signal estimates (nothing is left uncompensated at × 1)
+                offset = io_qp_offset(eps, scale) if heavy else math.nan
+                rest = io_qp_rest_state(eps, scale)[1] if heavy else math.nan
                 sweep.append({"initial_state": label, "eps": eps, "mass_scale": scale, **r,
-                              "converged": r["max_error_last_5s"] <= CONVERGED})  # fmt: skip
+                              "converged": r["max_error_last_5s"] <= CONVERGED,
+                              "estimated_offset": offset, "predicted_rest_theta": rest})  # fmt: skip
     sweep = pd.DataFrame(sweep)
     sweep.to_csv(out_dir / "fig2_io_qp_eps.csv", index=False)
     paths.append(out_dir / "fig2_io_qp_eps.csv")
     _print(f"IO-QP against ε (30 s; converged = max |e| over the last 5 s ≤ {CONVERGED}):", sweep)
 
     eps_star = io_qp_eps_boundary(3.0)
+    print(f"\nSmall-signal: rest gain k∞ = {io_qp_rest_gain(1.0):.5f}/ε² s⁻²; gravity stiffness "
+          f"(1 − 1/s) λmax = {gravity_stiffness(2.0):.4f} (s = 2), {gravity_stiffness(3.0):.4f} (s = 3) s⁻²; "
+          f"ε* = {io_qp_eps_boundary(2.0):.5f} (s = 2), {eps_star:.5f} (s = 3) s")  # fmt: skip
     boundary = []
     for label, x0 in STATES.items():
         lo, hi, runs = io_qp_eps_bisection(x0)
@@ -407,6 +414,11 @@ def make_figure(out_dir: Path) -> list[Path]:
     runs = {eps: simulate("io_qp", 3.0, INITIAL_STATE, BOUNDARY_HORIZON, eps=eps)
             for eps in (0.1, 0.11, 0.115, 0.117, 0.12, 0.15)}  # fmt: skip
     paths.append(plot_boundary(runs, eps_star, out_dir / "fig2_io_qp_boundary.png"))
+    ends = pd.DataFrame([{"eps": eps, "final_theta_60s": float(r["q"][-1, 1]),
+                          "predicted_rest_theta": io_qp_rest_state(eps)[1],
+                          "final_error_60s": float(np.linalg.norm(r["q"][-1]))}
+                         for eps, r in runs.items()])  # fmt: skip
+    _print(f"The figure's runs (3×, from B, {BOUNDARY_HORIZON:g} s):", ends)
     return paths
 
 

@@ -156,7 +156,7 @@ def test_model_based_pd_qp_decreases_V_with_the_nominal_model():
     r = rollout("mb_pdqp", 1.0, x0=STATES["A"], record=True)
     dV = np.diff(r["V"])
     assert np.all(dV <= 1e-3 * r["delta"][:-1] + 1e-9)
-    assert r["V"][-1] < 1e-4 * r["V"][0]
+    assert r["V"][3000] < 1e-4 * r["V"][0]  # within 3 s (docs/results.md)
 
 
 @pytest.mark.parametrize("name", QPS + ["pd"])

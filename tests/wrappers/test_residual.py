@@ -165,6 +165,9 @@ def test_gymnasium_and_sb3_check_env_pass_without_warnings(env_id, mode):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
+            # not a checker warning: the default gains are outside Theorem 1, and the cart-pole's
+            # model-free PD-QP says so when check_env builds a second env (docs/results.md)
+            warnings.filterwarnings("ignore", message=".*outside Theorem 1")
             check_env(env, skip_render_check=True)
             sb3_check_env(env, warn=True)
     finally:
