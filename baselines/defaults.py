@@ -74,7 +74,25 @@ BIPED5: dict[str, dict] = {
     "mf_pdqp": {**_pd_gains(BIPED5_D_A), "delta_weight": 1000.0},
 }
 
-DEFAULTS: dict[str, dict[str, dict]] = {"cartpole": CARTPOLE, "biped5": BIPED5}
+# Biped5 on the periodic walking gait (Biped5Step-v2, Biped5Walk-v0; docs/biped_walk.md): the same rule on
+# that gait, fixed before any closed-loop run on it. D̄ at the walking gait's q0; damping margin
+# dt·λmax(A K_d) ≤ 0.55 (model-based) and 0.56 (model-free) along its step; robust bounds from
+# biped5_robust_bounds(gait=walking_gait()), rounded up. test_biped_defaults.py recomputes them.
+BIPED5_WALK_D_Y = [0.0277019, 0.0052851, 0.00186, 0.022871]
+BIPED5_WALK_D_A = [0.0052509, 0.0076758, 0.0070151, 0.0022526]
+ROBUST_BOUNDS_BIPED5_WALK = {
+    "delta1_bar": [66.35, 47.71, 122.54, 40.46],
+    "delta2_bar": ROBUST_BOUNDS_BIPED5["delta2_bar"],
+}
+BIPED5_WALK: dict[str, dict] = {
+    "io_qp": BIPED5["io_qp"],
+    "robust_io_qp": {"eps": 1.0 / BIPED5_OMEGA, "delta_weight": 1000.0, **ROBUST_BOUNDS_BIPED5_WALK},
+    "mb_pdqp": {**_pd_gains(BIPED5_WALK_D_Y), "delta_weight": 1000.0},
+    "mf_pdqp": {**_pd_gains(BIPED5_WALK_D_A), "delta_weight": 1000.0},
+}
+
+DEFAULTS: dict[str, dict[str, dict]] = {"cartpole": CARTPOLE, "biped5": BIPED5, "biped5_walk": BIPED5_WALK}
+"""Defaults per robot, or per the key an env names in ``controller_defaults`` (the walking gait's envs)."""
 
 
 def cartpole_robust_bounds(s_max: float = 3.0, points: int = 5) -> tuple[list[float], list[list[float]]]:
@@ -103,8 +121,11 @@ def cartpole_robust_bounds(s_max: float = 3.0, points: int = 5) -> tuple[list[fl
     return np.maximum(d1, t1).tolist(), np.maximum(d2, t2).tolist()
 
 
-def biped5_robust_bounds(s_max: float = 3.0, every: float = 0.01, perturbed: int = 4, seed: int = 0):
-    """Δ̄1, Δ̄2 of the robust IO-QP for the biped's designed step and true mass scales in [1, s_max].
+def biped5_robust_bounds(
+    s_max: float = 3.0, every: float = 0.01, perturbed: int = 4, seed: int = 0, gait=None
+):
+    """Δ̄1, Δ̄2 of the robust IO-QP for a biped gait's step (default: the one-step gait) and true mass
+    scales in [1, s_max].
 
     Element-wise maxima of |Δ1|, |Δ2| (phase-parameterised outputs) over the nominal closed-loop step
     sampled every ``every`` seconds, each sample also with ``perturbed`` seeded perturbations
@@ -117,7 +138,7 @@ def biped5_robust_bounds(s_max: float = 3.0, every: float = 0.01, perturbed: int
     from pdqp_gym.references import default_gait
     from pdqp_gym.references.nominal_step import simulate
 
-    model, gait = load("biped5"), default_gait()
+    model, gait = load("biped5"), default_gait() if gait is None else gait
     outputs = gait.outputs(model, "phase")
     step = simulate(model, outputs, gait.q0, gait.qd0, gait.duration, every)
     rng = np.random.default_rng(seed)

@@ -47,7 +47,9 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
     """The controller ``name`` for ``env`` (a pdqp_gym env, wrapped or not), with its defaults.
 
     The controller gets the env's *nominal* model (mass scale 1, whatever the env simulates),
-    its reference and its torque limits; ``overrides`` replace any default parameter.
+    its reference and its torque limits; ``overrides`` replace any default parameter. The defaults
+    are ``DEFAULTS[env.controller_defaults]`` when the env names a set (the biped envs on the walking
+    gait), else ``DEFAULTS[robot]``.
     """
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(available())}")
@@ -57,7 +59,7 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
         raise ValueError(
             f"controller {name!r} is not available for robot {robot!r}; for it: {', '.join(available(robot))}"
         )
-    params = {**DEFAULTS[robot].get(name, {}), **overrides}
+    params = {**DEFAULTS[getattr(base, "controller_defaults", robot)].get(name, {}), **overrides}
     cls = _load(CONTROLLERS[name][robot])
     model = models.load(robot)
     reference = base.gait if robot == "biped5" else base.reference

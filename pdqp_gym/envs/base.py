@@ -66,6 +66,8 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
     robot: ClassVar[str]
     camera: ClassVar[dict[str, Any]] = {"distance": 3.0, "yaw": 0.0, "pitch": -10.0, "target": (0, 0, 0.5)}
     ground_height: ClassVar[float] = 0.0
+    checks_physics_steps: ClassVar[bool] = False
+    """Whether the task inspects every physics step (:meth:`_physics_step`), not only the env step's end."""
 
     def __init__(
         self,
@@ -259,14 +261,25 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def step(self, action):
         u, hits = self._check_action(action)
-        body, act, cid = self._body, self._actuated, self._cid
-        for _ in range(self.frame_skip):
-            _set_motors(body, act, _TORQUE_CONTROL, forces=u, physicsClientId=cid)
-            _step_simulation(physicsClientId=cid)
+        body, act, cid, joints = self._body, self._actuated, self._cid, self._joints
+        if self.checks_physics_steps:
+            for _ in range(self.frame_skip):
+                q_prev, qd_prev = self._q, self._qd
+                _set_motors(body, act, _TORQUE_CONTROL, forces=u, physicsClientId=cid)
+                _step_simulation(physicsClientId=cid)
+                states = _get_joint_states(body, joints, physicsClientId=cid)
+                self._q = [s[0] for s in states]
+                self._qd = [s[1] for s in states]
+                if self._physics_step(q_prev, qd_prev):
+                    break
+        else:
+            for _ in range(self.frame_skip):
+                _set_motors(body, act, _TORQUE_CONTROL, forces=u, physicsClientId=cid)
+                _step_simulation(physicsClientId=cid)
+            states = _get_joint_states(body, joints, physicsClientId=cid)
+            self._q = [s[0] for s in states]
+            self._qd = [s[1] for s in states]
         self._steps += 1
-        states = _get_joint_states(body, self._joints, physicsClientId=cid)
-        self._q = [s[0] for s in states]
-        self._qd = [s[1] for s in states]
         obs, reward, terminated, reason, info = self._evaluate(u, hits)
         truncated = not terminated and self._steps >= self.max_steps
         if truncated:
@@ -302,6 +315,11 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # ------------------------------------------------------------------ task hooks
     def _sample_initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _physics_step(self, q_prev: list[float], qd_prev: list[float]) -> bool:
+        """Called after every physics step when ``checks_physics_steps``, with the state before it;
+        True ends the env step there (the episode ends: the task records why)."""
         raise NotImplementedError
 
     def _evaluate(self, u: list[float], hits: np.ndarray):

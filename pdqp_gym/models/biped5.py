@@ -95,6 +95,19 @@ class Biped5Model(RobotModel):
             z_hip - self.Lt * math.cos(beta_thigh) - self.Lc * math.cos(beta_calf),
         )
 
+    def points(self, q) -> tuple[float, float, float, float, float, float]:
+        """``(x_hip, z_hip, z_stance_knee, z_swing_knee, x_swing, z_swing)`` [m] in one pass (exact)."""
+        q1, q2, q3, q4, q5 = (float(v) for v in q)
+        Lc, Lt = self.Lc, self.Lt
+        a, b = q1 + q2, q1 + q2 + q3 - q4
+        c = b - q5
+        z_knee = Lc * math.cos(q1)
+        x_hip = -Lc * math.sin(q1) - Lt * math.sin(a)
+        z_hip = z_knee + Lt * math.cos(a)
+        z_swing_knee = z_hip - Lt * math.cos(b)
+        return (x_hip, z_hip, z_knee, z_swing_knee, x_hip + Lt * math.sin(b) + Lc * math.sin(c),
+                z_swing_knee - Lc * math.cos(c))  # fmt: skip
+
     def swing_foot_velocity(self, q, qd) -> tuple[float, float]:
         """(ẋ, ż) of the swing foot [m/s] (analytic derivative of :meth:`swing_foot_position`)."""
         q1, q2 = float(q[0]), float(q[1])

@@ -1,7 +1,7 @@
 """Desired trajectories: q_d(t) families, canonical walking functions (40) and biped gaits."""
 
 from pdqp_gym.references.cwf import cwf, from_ames_order
-from pdqp_gym.references.gait import Biped5Gait, default_gait, placeholder_gait
+from pdqp_gym.references.gait import Biped5Gait, default_gait, placeholder_gait, walking_gait
 from pdqp_gym.references.outputs import JointOutputs, Outputs
 from pdqp_gym.references.trajectories import Constant, JointReference, Sinusoid
 
@@ -16,4 +16,5 @@ __all__ = [
     "default_gait",
     "from_ames_order",
     "placeholder_gait",
+    "walking_gait",
 ]

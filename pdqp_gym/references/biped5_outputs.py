@@ -14,6 +14,10 @@ Two parameterisations of the canonical walking functions (40), as the paper uses
   with H the matrix of (39) and c = ∂δp_hip/∂q. No explicit time dependence: ∂y_d/∂t = 0.
 - ``"time"``: τ = t, J_y = H, ẏ = H q̇ − y_H'(t), ÿ = H q̈ − y_H''(t).
 
+A gait with a phase domain (``Biped5Gait.phase_range`` = [τ_lo, τ_hi]) clamps τ to it: outside, y_d holds
+y_H(τ_lo) or y_H(τ_hi) and its τ-derivatives are zero (J_y = H, no drift), so the CWFs never
+extrapolate. Gaits without a domain (the one-step gaits of v0 and v1) use y_H(τ) for every τ.
+
 ``Outputs.evaluate`` returns ``(y, ẏ, J_y, drift)`` with ÿ = J_y q̈ + drift (drift = J̇_y q̇ −
 ∂²y_d/∂t² − ∂/∂q(∂y_d/∂t) q̇ of (14)); :meth:`Biped5Outputs.jacobian_rate` adds J̇_y, which the
 model-based PD-QP needs for Ḋ_y of (24)–(25).
@@ -84,10 +88,24 @@ class Biped5Outputs(Outputs):
         self._v = float(gait.v_hip)
         self._phase = parameterisation == "phase"
         self._cv = self.c[None, :] / self._v  # ∂τ/∂q as a row (1 × 5)
+        domain = getattr(gait, "phase_range", None)
+        self._lo, self._hi = (-math.inf, math.inf) if domain is None else (float(domain[0]), float(domain[1]))
+        self._zeros = [0.0, 0.0, 0.0, 0.0]
+        self._held = {
+            end: cwf_rows(end, self._alpha)[0] for end in (self._lo, self._hi) if math.isfinite(end)
+        }
+
+    def _cwf(self, tau: float) -> tuple[list[float], list[float], list[float]]:
+        """``(y_d, y_d', y_d'')`` at τ, held constant outside the gait's phase domain."""
+        if tau < self._lo:
+            return list(self._held[self._lo]), self._zeros, self._zeros
+        if tau > self._hi:
+            return list(self._held[self._hi]), self._zeros, self._zeros
+        return cwf_rows(tau, self._alpha)
 
     # ------------------------------------------------------------------ phase
     def tau(self, t: float, q) -> float:
-        """τ [s]: t, or (δp_hip(q) − p_hip0) / v_hip."""
+        """τ [s]: t, or (δp_hip(q) − p_hip0) / v_hip (before any clamping to the gait's domain)."""
         if not self._phase:
             return float(t)
         return (self._c0 * float(q[0]) + self._c1 * float(q[1]) - self._p0) / self._v
@@ -100,7 +118,7 @@ class Biped5Outputs(Outputs):
 
     def desired(self, t: float, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(y_d, dy_d/dτ, d²y_d/dτ²)`` at the state's τ (4,) each."""
-        y, dy, ddy = cwf_rows(self.tau(t, q), self._alpha)
+        y, dy, ddy = self._cwf(self.tau(t, q))
         return np.array(y), np.array(dy), np.array(ddy)
 
     # ------------------------------------------------------------------ the Outputs interface
@@ -108,7 +126,7 @@ class Biped5Outputs(Outputs):
         """``(y, ẏ, J_y, drift)`` with ÿ = J_y q̈ + drift, eqs. (12)–(14)."""
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
-        yd, dyd, ddyd = cwf_rows(self.tau(t, q), self._alpha)
+        yd, dyd, ddyd = self._cwf(self.tau(t, q))
         yd, dyd, ddyd = np.array(yd), np.array(dyd), np.array(ddyd)
         y = self.H @ q - yd
         if self._phase:
@@ -126,7 +144,7 @@ class Biped5Outputs(Outputs):
             taud = (self._c0 * float(qd[0]) + self._c1 * float(qd[1])) / self._v
         else:
             tau, taud = float(t), 1.0
-        d = np.array(cwf_rows(tau, self._alpha))  # rows y_d, y_d', y_d''
+        d = np.array(self._cwf(tau))  # rows y_d, y_d', y_d''
         y = self.H @ q - d[0]
         if self._phase:
             J = self.H - d[1][:, None] * self._cv  # H − y_H'(τ) cᵀ / v_hip
@@ -137,7 +155,7 @@ class Biped5Outputs(Outputs):
         """J̇_y (4 × 5): −y_H''(τ) τ̇ cᵀ / v_hip for the phase, 0 for time."""
         Jd = np.zeros((4, 5))
         if self._phase:
-            _, _, ddyd = cwf_rows(self.tau(t, q), self._alpha)
+            _, _, ddyd = self._cwf(self.tau(t, q))
             k = self.tau_rate(qd) / self._v
             Jd[:, 0] = [-v * k * self._c0 for v in ddyd]
             Jd[:, 1] = [-v * k * self._c1 for v in ddyd]

@@ -2,8 +2,10 @@
 
 Run ``python -m pdqp_gym.references.design_gait`` (``--out PATH``, ``--maxiter N``); it writes
 the package data ``pdqp_gym/references/data/biped5_gait.json`` that ``default_gait()`` loads, and
-prints what it achieved. Deterministic: the same command gives the same file on the same
-machine (SLSQP with finite-difference gradients, no random numbers).
+prints what it achieved. ``--walk`` designs the periodic walking gait instead
+(:mod:`pdqp_gym.references.design_walk`, ``data/biped5_walk.json``, ``walking_gait()``).
+Deterministic: the same command gives the same file on the same machine (SLSQP with
+finite-difference gradients, no random numbers).
 
 **Decision variables** (23): α1..α4 of the four CWFs (16; α5 follows from y_d(0) = y_a(q0)), the
 initial configuration q0 (5), the hip velocity v_hip of τ(q) = (δp_hip(q) − p_hip0) / v_hip and
@@ -102,7 +104,44 @@ QA_WINDOW = 1.1
 """q^a_d(t) covers [0, QA_WINDOW · T] (a late touchdown still has a reference)."""
 
 
-class GaitProblem:
+class DesignProblem:
+    """What SLSQP needs of a gait design: objective, equalities (= 0), inequalities (≥ 0), and their
+    forward-difference Jacobians of relative step ``fd_step``, computed in one sweep and cached."""
+
+    fd_step: float = FD_STEP
+    _jac_key: bytes | None = None
+    _jac: tuple = ()
+
+    def objective(self, z: np.ndarray) -> float:
+        raise NotImplementedError
+
+    def equalities(self, z: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def inequalities(self, z: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def jacobians(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Forward-difference gradients of (objective, equalities, inequalities), one sweep over z."""
+        key = np.asarray(z, dtype=float).tobytes()
+        if self._jac_key != key:
+            z = np.asarray(z, dtype=float)
+            f0, e0, i0 = self.objective(z), self.equalities(z), self.inequalities(z)
+            gf = np.empty(z.size)
+            ge = np.empty((e0.size, z.size))
+            gi = np.empty((i0.size, z.size))
+            for j in range(z.size):
+                h = self.fd_step * max(1.0, abs(z[j]))
+                zj = z.copy()
+                zj[j] += h
+                gf[j] = (self.objective(zj) - f0) / h
+                ge[:, j] = (self.equalities(zj) - e0) / h
+                gi[:, j] = (self.inequalities(zj) - i0) / h
+            self._jac_key, self._jac = key, (gf, ge, gi)
+        return self._jac
+
+
+class GaitProblem(DesignProblem):
     """The optimisation problem: decision vector ↔ gait, the nominal step, objective and constraints."""
 
     def __init__(self, targets: Targets = TARGETS, dt: float = DT) -> None:
@@ -114,8 +153,6 @@ class GaitProblem:
         self.c = self.model.phase_gradient
         self.mg = float(pin.computeTotalMass(self.model.pin_model)) * 9.81
         self._cache: dict[bytes, tuple[Biped5Gait, NominalStep]] = {}
-        self._jac_key: bytes | None = None
-        self._jac: tuple = ()
         T = targets.duration
         self._u_idx = np.arange(0, int(round(T / dt)) + 1, max(1, int(round(0.01 / dt))))
         self._z_idx = np.arange(1, int(round(T / dt)), max(1, int(round(0.005 / dt))))
@@ -147,25 +184,6 @@ class GaitProblem:
             step = simulate(self.model, outputs, gait.q0, gait.qd0, self.targets.duration, self.dt)
             self._cache[key] = (gait, step)
         return self._cache[key]
-
-    def jacobians(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Forward-difference gradients of (objective, equalities, inequalities), one sweep of 23 steps."""
-        key = np.asarray(z, dtype=float).tobytes()
-        if self._jac_key != key:
-            z = np.asarray(z, dtype=float)
-            f0, e0, i0 = self.objective(z), self.equalities(z), self.inequalities(z)
-            gf = np.empty(z.size)
-            ge = np.empty((e0.size, z.size))
-            gi = np.empty((i0.size, z.size))
-            for j in range(z.size):
-                h = FD_STEP * max(1.0, abs(z[j]))
-                zj = z.copy()
-                zj[j] += h
-                gf[j] = (self.objective(zj) - f0) / h
-                ge[:, j] = (self.equalities(zj) - e0) / h
-                gi[:, j] = (self.inequalities(zj) - i0) / h
-            self._jac_key, self._jac = key, (gf, ge, gi)
-        return self._jac
 
     # ------------------------------------------------------------------ objective terms
     def terms(self, z: np.ndarray) -> dict[str, float]:
@@ -356,9 +374,19 @@ class _Diverged(Exception):
 
 
 def optimise(
-    problem: GaitProblem, z0: np.ndarray, maxiter: int, verbose: bool = True
+    problem: DesignProblem,
+    z0: np.ndarray,
+    maxiter: int,
+    verbose: bool = True,
+    *,
+    box: list[tuple[float, float]] | None = None,
+    feas_tol: float = FEAS_TOL,
+    ftol: float = 1e-10,
 ) -> tuple[np.ndarray, dict]:
     """One SLSQP run (analytic-free: forward-difference Jacobians) that keeps the best feasible iterate.
+
+    ``box`` bounds the decision vector (default :func:`bounds`, the one-step gait's), ``feas_tol`` is
+    the feasibility tolerance of "best feasible", ``ftol`` SLSQP's.
 
     SLSQP's quasi-Newton model sometimes throws the iterate far away (the step's touchdown
     constraints are very sensitive to α); it usually comes back, so an excursion is tolerated, but
@@ -373,11 +401,11 @@ def optimise(
         z = np.array(z)
         f = problem.objective(z)
         eq, ineq = np.abs(problem.equalities(z)).max(), problem.inequalities(z).min()
-        ok = eq <= FEAS_TOL and ineq >= -FEAS_TOL
+        ok = eq <= feas_tol and ineq >= -feas_tol
         if ok and f < best["f"]:
             best.update(z=z.copy(), f=f)
         if verbose:
-            print(f"iter {state['total']:4d}  objective {f:.6f}  max|eq| {eq:.2e}  min ineq {ineq:+.3e}"
+            print(f"iter {state['total']:4d}  objective {f:.6g}  max|eq| {eq:.2e}  min ineq {ineq:+.3e}"
                   f"{'  *' if ok and f == best['f'] else ''}", flush=True)  # fmt: skip
         state["bad"] = state["bad"] + 1 if best["z"] is not None and f > 10.0 * best["f"] else 0
         if state["bad"] >= DIVERGED_ITERATIONS:
@@ -386,12 +414,13 @@ def optimise(
 
     try:
         res = minimize(
-            problem.objective, z0, jac=lambda x: problem.jacobians(x)[0], method="SLSQP", bounds=bounds(z0),
+            problem.objective, z0, jac=lambda x: problem.jacobians(x)[0], method="SLSQP",
+            bounds=bounds(z0) if box is None else box,
             constraints=[
                 {"type": "eq", "fun": problem.equalities, "jac": lambda x: problem.jacobians(x)[1]},
                 {"type": "ineq", "fun": problem.inequalities, "jac": lambda x: problem.jacobians(x)[2]},
             ],
-            options={"maxiter": maxiter, "ftol": 1e-10}, callback=callback,
+            options={"maxiter": maxiter, "ftol": ftol}, callback=callback,
         )  # fmt: skip
         state["stop"] = f"SLSQP: {res.message}"
     except _Diverged:
@@ -435,15 +464,31 @@ def design(maxiter: int = 300, verbose: bool = True) -> tuple[Biped5Gait, dict]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=DATA_PATH, help="output JSON (default: the package data)")
-    parser.add_argument("--maxiter", type=int, default=300)
+    parser.add_argument("--out", type=Path, default=None, help="output JSON (default: the package data)")
+    parser.add_argument(
+        "--maxiter", type=int, default=None, help="SLSQP iterations (300, or 500 with --walk)"
+    )
+    parser.add_argument("--walk", action="store_true", help="the periodic walking gait (design_walk)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
-    gait, extra = design(args.maxiter, verbose=not args.quiet)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    gait.to_json(args.out)
+    if args.walk:
+        from pdqp_gym.references import design_walk
+
+        gait = design_walk.design(args.maxiter or 500, verbose=not args.quiet)
+        out = args.out or design_walk.DATA_PATH
+        out.parent.mkdir(parents=True, exist_ok=True)
+        gait.to_json(out)
+        print(json.dumps(gait.extra, indent=2))
+        for name, moduli in gait.extra["achieved"]["poincare_eigenvalue_moduli"].items():
+            print(f"Poincaré return map, {name}: |λ| = {moduli}  (max {max(moduli):.6f})")
+        print(f"wrote {out}")
+        return 0
+    gait, extra = design(args.maxiter or 300, verbose=not args.quiet)
+    out = args.out or DATA_PATH
+    out.parent.mkdir(parents=True, exist_ok=True)
+    gait.to_json(out)
     print(json.dumps(extra, indent=2))
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
     return 0
 
 

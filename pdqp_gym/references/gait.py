@@ -8,6 +8,7 @@ step duration and length, and the initial state of the step.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -45,6 +46,8 @@ class Biped5Gait:
             (q^a, q̇^a, q̈^a) of q2..q5 along the nominal closed-loop step at t_k = k · qa_dt
             [rad, rad/s, rad/s²], or None (the placeholder has none).
         qa_dt: knot spacing of qa_samples [s].
+        phase_range: [τ_lo, τ_hi] [s], the phases the CWFs are defined on; the outputs hold y_d at
+            the ends outside it (``Biped5Outputs``). None: no domain (the one-step gaits of v0, v1).
     """
 
     alpha: np.ndarray
@@ -59,8 +62,14 @@ class Biped5Gait:
     extra: dict = field(default_factory=dict)
     qa_samples: list | None = None
     qa_dt: float | None = None
+    phase_range: list[float] | None = None
 
     def __post_init__(self) -> None:
+        if self.phase_range is not None:
+            lo, hi = (float(v) for v in self.phase_range)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"phase_range must be [lo, hi] with lo < hi, got {self.phase_range!r}")
+            self.phase_range = [lo, hi]
         self.alpha = np.asarray(self.alpha, dtype=float).reshape(4, 5)
         self.q0 = np.asarray(self.q0, dtype=float).reshape(5)
         self.qd0 = np.asarray(self.qd0, dtype=float).reshape(5)
@@ -156,3 +165,17 @@ def default_gait() -> Biped5Gait:
             f"{DESIGNED_GAIT} is missing; regenerate it with python -m pdqp_gym.references.design_gait"
         )
     return Biped5Gait.from_json(DESIGNED_GAIT)
+
+
+WALKING_GAIT = Path(__file__).resolve().parent / "data" / "biped5_walk.json"
+"""The periodic walking gait (package data, made by ``python -m pdqp_gym.references.design_gait --walk``)."""
+
+
+def walking_gait() -> Biped5Gait:
+    """The periodic, stable walking gait (``Biped5Step-v2``'s and ``Biped5Walk-v0``'s default;
+    docs/biped_gait.md), a fresh object per call."""
+    if not WALKING_GAIT.is_file():
+        raise FileNotFoundError(
+            f"{WALKING_GAIT} is missing; regenerate it with python -m pdqp_gym.references.design_gait --walk"
+        )
+    return Biped5Gait.from_json(WALKING_GAIT)
