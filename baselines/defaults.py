@@ -77,7 +77,8 @@ BIPED5: dict[str, dict] = {
 # Biped5 on the periodic walking gait (Biped5Step-v2, Biped5Walk-v0; docs/biped_walk.md): the same rule on
 # that gait, fixed before any closed-loop run on it. D̄ at the walking gait's q0; damping margin
 # dt·λmax(A K_d) ≤ 0.55 (model-based) and 0.56 (model-free) along its step; robust bounds from
-# biped5_robust_bounds(gait=walking_gait()), rounded up. test_biped_defaults.py recomputes them.
+# biped5_robust_bounds(gait=walking_gait()), rounded up. test_biped_defaults.py recomputes them. The
+# model-free PD-QP runs its references on the step clock (they restart at each touchdown).
 BIPED5_WALK_D_Y = [0.0277019, 0.0052851, 0.00186, 0.022871]
 BIPED5_WALK_D_A = [0.0052509, 0.0076758, 0.0070151, 0.0022526]
 ROBUST_BOUNDS_BIPED5_WALK = {
@@ -88,7 +89,7 @@ BIPED5_WALK: dict[str, dict] = {
     "io_qp": BIPED5["io_qp"],
     "robust_io_qp": {"eps": 1.0 / BIPED5_OMEGA, "delta_weight": 1000.0, **ROBUST_BOUNDS_BIPED5_WALK},
     "mb_pdqp": {**_pd_gains(BIPED5_WALK_D_Y), "delta_weight": 1000.0},
-    "mf_pdqp": {**_pd_gains(BIPED5_WALK_D_A), "delta_weight": 1000.0},
+    "mf_pdqp": {**_pd_gains(BIPED5_WALK_D_A), "delta_weight": 1000.0, "step_clock": True},
 }
 
 DEFAULTS: dict[str, dict[str, dict]] = {"cartpole": CARTPOLE, "biped5": BIPED5, "biped5_walk": BIPED5_WALK}

@@ -18,6 +18,15 @@ The biped's q^a_d(t) are the actuated joints along the nominal closed-loop step
 (``Biped5Gait.actuated_reference``, ``pdqp_gym.references.design_gait``). Solved exactly by
 :func:`pdqp_gym.qp.solve_clf_box`. ``model`` only serves the diagnostic V: (24) for these
 outputs, D_y = (Bᵀ D⁻¹ B)⁻¹ of the nominal model.
+
+**The step clock.** q^a_d(t) is one step long. When the reference is a gait, the controller evaluates it
+at t_step, the time since the current step began, which it reads from its own inputs
+(:class:`pdqp_gym.references.step_clock.StepClock`: the relabelling of the legs at a touchdown makes the
+swing foot's position jump back by 2ℓ), with ``step_clock=True``: the default of
+``pdqp_gym.baselines.make`` on the walking gait's envs. So the standard loop ``u = ctrl(info["t"],
+info["q"], info["qd"])`` walks step after step (``Biped5Walk``); with one step per episode from t = 0,
+t_step = t. Without the clock (the class default, and with a plain ``JointReference``) q^a_d is
+evaluated at t.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ from pdqp_gym.baselines.base import Controller, check_delta_weight, check_k0, di
 from pdqp_gym.models import RobotModel
 from pdqp_gym.qp import ClfBoxQP
 from pdqp_gym.references import JointReference
+from pdqp_gym.references.step_clock import StepClock
 
 
 def actuated_reference_of(reference: Any, model: RobotModel) -> JointReference:
@@ -60,6 +70,10 @@ class UnderactuatedModelFreePDQP(Controller):
         u_max: torque limits [N·m] (default: the model's).
         delta_weight: weight of δ² (1000 in Table III).
         solver: ``"exact"`` (default) or a qpsolvers name for cross-checks.
+        step_clock: evaluate q^a_d on the step clock (see the module docstring; needs a gait).
+
+    Attributes:
+        clock: the :class:`~pdqp_gym.references.step_clock.StepClock`, or None (q^a_d(t) at t).
     """
 
     name = "mf_pdqp"
@@ -75,15 +89,31 @@ class UnderactuatedModelFreePDQP(Controller):
         u_max: Any = None,
         delta_weight: float = 1000.0,
         solver: str = "exact",
+        step_clock: bool = False,
     ) -> None:
         super().__init__(model, reference, u_max)
         self.joint_reference = actuated_reference_of(reference, model)
+        self.clock = None
+        if step_clock:
+            ell = getattr(reference, "step_length", None)
+            if ell is None:
+                raise ValueError("step_clock=True needs a gait reference (with a step_length)")
+            self.clock = StepClock(model.Lc, model.Lt, ell)
         self._kp = diagonal_gain(Kp, self.m, "Kp")
         self._kd = diagonal_gain(Kd, self.m, "Kd")
         self.k0 = check_k0(k0)
         self.delta_weight = check_delta_weight(delta_weight)
         self.solver = solver
         self._act = list(model.actuated)
+
+    def reset(self) -> None:
+        """Clear the counters, the diagnostics and the step clock (call at the start of an episode)."""
+        super().reset()
+        if self.clock is not None:
+            self.clock.reset()
+
+    def parameters(self) -> dict[str, Any]:
+        return {**super().parameters(), "step_clock": self.clock is not None}
 
     @property
     def Kp(self) -> np.ndarray:
@@ -96,8 +126,8 @@ class UnderactuatedModelFreePDQP(Controller):
     def qp_data(
         self, t: float, q: Any, qd: Any
     ) -> tuple[list[float], list[float], float, list[float], list[float]]:
-        """``(u_ref, ψ1, ψ0, y_t, ẏ_t)`` of (35)–(36) at a state."""
-        q_d, v_d, _ = self.joint_reference.evaluate(t)
+        """``(u_ref, ψ1, ψ0, y_t, ẏ_t)`` of (35)–(36) at a state (q^a_d on the step clock, if any)."""
+        q_d, v_d, _ = self.joint_reference.evaluate(t if self.clock is None else self.clock(t, q))
         y = [float(q[i]) - r for i, r in zip(self._act, q_d)]  # y_t = q^a − q^a_d(t), eq. (35)
         dy = [float(qd[i]) - r for i, r in zip(self._act, v_d)]
         pd = [kp * a + kd * b for kp, kd, a, b in zip(self._kp, self._kd, y, dy)]  # K_p y + K_d ẏ

@@ -64,9 +64,11 @@ def agent_controllers(robot: str) -> list[str]:
     return sorted(listing(robot)) if callable(listing) else []
 
 
-def available(robot: str) -> list[str]:
-    """Every controller spec available for ``robot``: the registry's, then the shipped agents'."""
-    return baselines.available(robot) + agent_controllers(robot)
+def available(robot: str, agents: bool = True) -> list[str]:
+    """Every controller spec available for ``robot``: the registry's, then the shipped agents' (unless
+    ``agents`` is False: an env whose ``lists_shipped_agents`` is False, because they were trained on
+    another env)."""
+    return baselines.available(robot) + (agent_controllers(robot) if agents else [])
 
 
 def validate_name(spec: str) -> None:

@@ -91,11 +91,12 @@ def run_episode(episode: Episode) -> tuple[dict[str, Any], dict[str, Any]]:
     try:
         config["env"] = env_config(env, kwargs)
         robot = env.unwrapped.robot
+        success_reasons = getattr(env.unwrapped, "success_reasons", None)
         trace, error = _closed_loop(env, episode, config)
     finally:
         env.close()
     config["versions"] = versions()
-    errors, hits, delta, qp, solve_us, ctrl_us, fallbacks, reason, t_final = trace
+    errors, hits, delta, qp, solve_us, ctrl_us, fallbacks, reason, t_final, first_info, last_info = trace
     row = {
         "episode_id": episode.episode_id,
         "controller": episode.controller,
@@ -116,6 +117,9 @@ def run_episode(episode: Episode) -> tuple[dict[str, Any], dict[str, Any]]:
             termination_reason=reason,
             t_final=t_final,
             failed=error is not None,
+            first_info=first_info,
+            last_info=last_info,
+            success_reasons=success_reasons,
         ),
         "wall_s": _clock() - start,
         "error_message": error or "",
@@ -135,10 +139,12 @@ def _closed_loop(env: gym.Env, episode: Episode, config: dict[str, Any]):
     t_final = 0.0
     ctrl = None
     error = None
+    first_info = info = None
     try:
         ctrl = controllers.make(episode.controller, env, dict(episode.overrides))
         config["controller"] = controllers.parameters(ctrl)
         _, info = env.reset(seed=episode.seed)
+        first_info = info
         reset = getattr(ctrl, "reset", None)
         if callable(reset):
             reset()
@@ -174,4 +180,17 @@ def _closed_loop(env: gym.Env, episode: Episode, config: dict[str, Any]):
     width = env.unwrapped.m
     if not errors:
         errors, hits = np.zeros((0, 1)), np.zeros((0, width), dtype=bool)
-    return (errors, hits, delta, qp, solve_us, ctrl_us, fallbacks, reason, t_final), error
+    last_info = info if info is not first_info else None
+    return (
+        errors,
+        hits,
+        delta,
+        qp,
+        solve_us,
+        ctrl_us,
+        fallbacks,
+        reason,
+        t_final,
+        first_info,
+        last_info,
+    ), error

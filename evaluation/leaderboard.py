@@ -9,7 +9,10 @@ Aggregation of the episodes of one (env, controller [gain set], mass scale) — 
   ``rmse_worst`` is the largest RMSE over the seeds (the worst case);
 - ``limit_hit_fraction``: mean over the episodes that ran; ``delta_max``: max; ``delta_steps``: mean;
 - ``qp_us_median``: median of the episodes' medians; ``qp_us_p99``: max of the episodes' p99 [µs];
-- ``solver_fallbacks`` and ``errors``: totals.
+- ``solver_fallbacks`` and ``errors``: totals;
+- the walking metrics (biped envs): ``steps_mean`` and ``steps_min`` of ``steps_completed``,
+  ``mean_speed`` [m/s], ``contact_violations`` and ``step_rmse`` [rad], ``poincare_error`` (means over
+  the episodes that ran; the per-episode definitions are in ``pdqp_gym.evaluation.metrics``).
 
 **Ranking** (the primary metric first): success rate, higher first; then mean RMSE, lower
 first; then the name. A controller that falls early has a small RMSE over the few steps it
@@ -72,7 +75,17 @@ def _group_stats(g: pd.DataFrame) -> dict:
     out["qp_us_median"] = float(ok["qp_us_median"].median()) if ok["qp_us_median"].notna().any() else math.nan
     out["qp_us_p99"] = float(ok["qp_us_p99"].max()) if ok["qp_us_p99"].notna().any() else math.nan
     out["solver_fallbacks"] = int(g["solver_fallbacks"].sum())
+    out["steps_mean"] = float(ok["steps_completed"].mean()) if len(ok) else math.nan
+    out["steps_min"] = int(ok["steps_completed"].min()) if len(ok) else 0
+    for metric in ("mean_speed", "contact_violations", "step_rmse", "poincare_error"):
+        values = ok[metric][ok[metric].notna()]
+        out[metric] = float(values.mean()) if len(values) else math.nan
     return out
+
+
+def walks(results: pd.DataFrame) -> bool:
+    """Whether the episodes carry walking metrics (a biped env with ``hip_position``)."""
+    return bool(results["mean_speed"].notna().any() or (results["steps_completed"] > 0).any())
 
 
 def _sort_key(frame: pd.DataFrame, rmse: str) -> pd.DataFrame:
@@ -171,8 +184,11 @@ def markdown(
         "Ranked by **success rate** (higher first), then **mean RMSE** (lower first). Mean ± half-width "
         "of the 95 % confidence interval over seeds (Student t, n − 1 dof). RMSE: configuration error "
         "q − q_d for the cart-pole [m, rad], output error y for the biped [rad]. Success: the cart-pole "
-        "reaches the horizon without termination, the biped completes its step. Limit-hit: fraction of "
-        "steps with a joint at its torque limit. QP: median solve time [µs] (– without a QP). "
+        "reaches the horizon without termination, the biped completes its step (Biped5Step) or walks its "
+        "steps (Biped5Walk). Limit-hit: fraction of steps with a joint at its torque limit. QP: median "
+        "solve time [µs] (– without a QP). Biped tables add the walking metrics: steps completed (mean, "
+        "and the fewest), hip speed [m/s], contact violations, RMS output error per step [rad] and the "
+        "Poincaré error (distance of the post-impact state from the gait's start). "
         "Definitions: `pdqp_gym.evaluation.metrics`, `pdqp_gym.evaluation.leaderboard`.",
         "",
     ]
@@ -195,6 +211,7 @@ def markdown(
                 cells.append(_pm(c["rmse_mean"].iloc[0], c["rmse_ci95"].iloc[0]) if len(c) else "–")
             rows.append(cells + [_pct(r["limit_hit_fraction"]), _num(r["qp_us_median"])])
         lines += _table(header, rows) + [""]
+        walking = walks(results[results["env"] == env])
         for s in scales:
             ts = t[t["mass_scale"] == s].sort_values("rank")
             if ts.empty:
@@ -215,25 +232,36 @@ def markdown(
                     str(r["solver_fallbacks"]),
                     str(r["errors"]),
                 ]
+                + (
+                    [
+                        f"{_num(r['steps_mean'])} ({r['steps_min']})",
+                        _num(r["mean_speed"]),
+                        _num(r["contact_violations"]),
+                        _num(r["step_rmse"]),
+                        _num(r["poincare_error"]),
+                    ]
+                    if walking
+                    else []
+                )
                 for _, r in ts.iterrows()
             ]
-            lines += _table(
-                [
-                    "rank",
-                    "controller",
-                    "success",
-                    "RMSE",
-                    "worst RMSE",
-                    "max error",
-                    "final error",
-                    "limit-hit",
-                    "δ max",
-                    "QP µs median / p99",
-                    "fallbacks",
-                    "errors",
-                ],
-                rows,
-            ) + [""]
+            header = [
+                "rank",
+                "controller",
+                "success",
+                "RMSE",
+                "worst RMSE",
+                "max error",
+                "final error",
+                "limit-hit",
+                "δ max",
+                "QP µs median / p99",
+                "fallbacks",
+                "errors",
+            ]
+            if walking:
+                header += ["steps (min)", "speed m/s", "contact violations", "step RMSE", "Poincaré error"]
+            lines += _table(header, rows) + [""]
     return "\n".join(lines)
 
 

@@ -13,7 +13,8 @@ column                      definition
 ``final_error``             ‖e_N‖ (NaN if the state is not finite)
 ``success``                 the episode ended the way the task counts as done: cart-pole envs reach the
                             horizon without termination (``termination_reason == "time_limit"``), the
-                            biped completes its step (``"step_complete"``); see :data:`SUCCESS_REASONS`
+                            biped completes its step (``"step_complete"``) or walks its steps
+                            (``"walked"``); the env's ``success_reasons``, else :data:`SUCCESS_REASONS`
 ``termination_reason``      the env's ``info["termination_reason"]`` at the last step, or ``"error"``
                             when the controller or env raised (``error_message`` says what)
 ``steps``                   N, env steps taken (controller calls; the physics rate at ``frame_skip=1``)
@@ -29,6 +30,18 @@ column                      definition
 ``ctrl_us_median``          median wall time of the whole controller call (model + QP) [µs]
 ``solver_fallbacks``        ``ctrl.fallbacks`` at the end: calls that returned the documented safe action
 ``wall_s``                  wall time of the episode including env construction [s]
+``steps_completed``         the env's ``info["steps_completed"]`` at the end: steps walked
+                            (``Biped5Walk``; ``Biped5Step-v2``: 1 for a completed step); 0 elsewhere
+``mean_speed``              (x_hip at the end − x_hip at the start) / ``t_final`` [m/s], from
+                            ``info["hip_position"]``; NaN for envs without it
+``contact_violations``      the env's ``info["contact_violations"]``: physics steps with the stance foot
+                            not in contact or sliding (``Biped5Walk``), 1 when ``Biped5Step-v2`` ended
+                            pulling on or sliding along the ground; 0 elsewhere
+``step_rmse``               mean over the completed steps of each step's RMS output error
+                            (``info["step_rmse"]``) [rad]; NaN without a completed step
+``poincare_error``          mean over the touchdowns of the distance of the post-impact state from the
+                            gait's start, |(q⁺ − q0, q̇⁺ − q̇0)| (``info["poincare_errors"]``) [rad,
+                            rad/s]; NaN without a touchdown. ``poincare_error_last``: the last one
 ==========================  ===========================================================================
 
 Every column except the timing ones (:data:`TIMING_COLUMNS`) is a deterministic function of
@@ -42,8 +55,8 @@ from typing import Any
 
 import numpy as np
 
-SCHEMA_VERSION = 1
-"""Bumped whenever a column is added, removed or changes meaning."""
+SCHEMA_VERSION = 2
+"""Bumped whenever a column is added, removed or changes meaning (2: the walking metrics)."""
 
 DELTA_TOL = 1e-8
 """δ above this counts in ``delta_steps`` (the exact solvers return δ = 0 exactly when the CLF row holds)."""
@@ -81,6 +94,12 @@ COLUMNS: dict[str, type] = {
     "ctrl_us_median": float,
     "solver_fallbacks": int,
     "wall_s": float,
+    "steps_completed": int,
+    "mean_speed": float,
+    "contact_violations": int,
+    "step_rmse": float,
+    "poincare_error": float,
+    "poincare_error_last": float,
     "error_message": str,
 }
 
@@ -88,9 +107,40 @@ TIMING_COLUMNS = ("qp_us_median", "qp_us_p99", "qp_us_max", "ctrl_us_median", "w
 DETERMINISTIC_COLUMNS = tuple(c for c in COLUMNS if c not in TIMING_COLUMNS)
 
 
-def is_success(robot: str, termination_reason: str | None) -> bool:
-    """Whether an episode that ended with ``termination_reason`` succeeded on ``robot``."""
-    return termination_reason in SUCCESS_REASONS.get(robot, ("time_limit",))
+def is_success(
+    robot: str, termination_reason: str | None, success_reasons: tuple[str, ...] | None = None
+) -> bool:
+    """Whether an episode that ended with ``termination_reason`` succeeded: in the env's own
+    ``success_reasons`` when it declares them (``Biped5Step-v2``: ``"step_complete"``, ``Biped5Walk``:
+    ``"walked"``), else in :data:`SUCCESS_REASONS` of ``robot``."""
+    if success_reasons is None:
+        success_reasons = SUCCESS_REASONS.get(robot, ("time_limit",))
+    return termination_reason in success_reasons
+
+
+WALK_COLUMNS = ("steps_completed", "mean_speed", "contact_violations", "step_rmse", "poincare_error",
+                "poincare_error_last")  # fmt: skip
+"""The columns from the task's own info (walking metrics); see the module docstring."""
+
+
+def task_metrics(first: dict[str, Any] | None, last: dict[str, Any] | None, t_final: float) -> dict[str, Any]:
+    """The :data:`WALK_COLUMNS` from the env's info at reset (``first``) and at the last step (``last``)."""
+    last = last or {}
+    hip0 = (first or {}).get("hip_position")
+    hip1 = last.get("hip_position")
+    speed = math.nan
+    if hip0 is not None and hip1 is not None and t_final > 0:
+        speed = float((hip1[0] - hip0[0]) / t_final)
+    rmse = [float(v) for v in last.get("step_rmse", ())]
+    poincare = [float(v) for v in last.get("poincare_errors", ())]
+    return {
+        "steps_completed": int(last.get("steps_completed", 0)),
+        "mean_speed": speed,
+        "contact_violations": int(last.get("contact_violations", 0)),
+        "step_rmse": float(np.mean(rmse)) if rmse else math.nan,
+        "poincare_error": float(np.mean(poincare)) if poincare else math.nan,
+        "poincare_error_last": poincare[-1] if poincare else math.nan,
+    }
 
 
 def _finite_stats(values: np.ndarray) -> tuple[float, float, float]:
@@ -113,6 +163,9 @@ def summarize(
     termination_reason: str | None,
     t_final: float,
     failed: bool = False,
+    first_info: dict[str, Any] | None = None,
+    last_info: dict[str, Any] | None = None,
+    success_reasons: tuple[str, ...] | None = None,
 ) -> dict[str, Any]:
     """The metric columns of one episode from its per-step trace.
 
@@ -126,6 +179,8 @@ def summarize(
         termination_reason: the env's at the last step (``"error"`` when ``failed``).
         t_final: ``info["t"]`` at the last step [s].
         failed: the controller or env raised (never a success).
+        first_info, last_info: the env's info at reset and at the last step (:func:`task_metrics`).
+        success_reasons: the env's own, when it declares them (:func:`is_success`).
     """
     n = len(errors)
     errors = np.asarray(errors, dtype=float).reshape(n, -1) if n else np.zeros((0, 1))
@@ -138,7 +193,7 @@ def summarize(
     med, p99, mx = _finite_stats(np.asarray(solve_us, dtype=float)[qp])
     ctrl_med = _finite_stats(np.asarray(ctrl_us, dtype=float))[0]
     return {
-        "success": (not failed) and is_success(robot, termination_reason),
+        "success": (not failed) and is_success(robot, termination_reason, success_reasons),
         "termination_reason": "error" if failed else str(termination_reason),
         "steps": n,
         "t_final": float(t_final),
@@ -155,4 +210,5 @@ def summarize(
         "qp_us_max": mx,
         "ctrl_us_median": ctrl_med,
         "solver_fallbacks": int(fallbacks),
+        **task_metrics(first_info, last_info, float(t_final)),
     }

@@ -69,10 +69,15 @@ def short_env(env_id: str) -> str:
     return env_id.split("/", 1)[-1]
 
 
+def env_class(env_id: str) -> type:
+    """The env class of an env id, without making the env."""
+    module, cls = ENV_IDS[env_id].split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
 def robot_of(env_id: str) -> str:
     """The robot of an env id (its class's ``robot``), without making the env."""
-    module, cls = ENV_IDS[env_id].split(":")
-    return getattr(importlib.import_module(module), cls).robot
+    return env_class(env_id).robot
 
 
 # ---------------------------------------------------------------------------- lists and ranges
@@ -235,8 +240,9 @@ class Sweep:
     Attributes:
         name: a label for the leaderboard and the default output folder.
         controllers: controller specs, or ``None`` for every controller available for each env's
-            robot (registry, then shipped agents). Named controllers run on the envs whose robot
-            they support; a name supported by none of the envs is an error.
+            robot (registry, then shipped agents, these only on the envs that list them:
+            ``lists_shipped_agents``). Named controllers run on the envs whose robot they support; a
+            name supported by none of the envs is an error.
         envs: env ids (short names accepted), or ``None`` for the newest version of every task.
         mass_scales: true-inertia multipliers.
         seeds: env seeds.
@@ -314,7 +320,8 @@ class Sweep:
         episodes: list[Episode] = []
         for env_id in envs:
             robot = robots[env_id]
-            specs = controllers.available(robot) if self.controllers is None else self.controllers
+            listed = getattr(env_class(env_id), "lists_shipped_agents", True)
+            specs = controllers.available(robot, listed) if self.controllers is None else self.controllers
             kwargs = self.env_kwargs_for(env_id)
             for spec in specs:
                 if not controllers.supports(spec, robot):

@@ -59,11 +59,15 @@ def parse_mass_scale(mass_scale: Any) -> tuple[float, float]:
 class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
     """Shared machinery of the PyBullet robot envs (see the task classes for the documentation).
 
-    Subclasses set ``robot`` and implement :meth:`_sample_initial_state` and :meth:`_evaluate`.
+    Subclasses set ``robot`` and implement :meth:`_sample_initial_state` and :meth:`_evaluate`. A task
+    that simulates another description of the robot than its nominal model's (a floating base, feet
+    with collision shapes) names it in ``urdf`` and maps the simulated state to the model's itself.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 1000}
     robot: ClassVar[str]
+    urdf: ClassVar[str | None] = None
+    """The simulated robot's ``urdf/<name>.urdf`` (default: the nominal model's, ``robot``)."""
     camera: ClassVar[dict[str, Any]] = {"distance": 3.0, "yaw": 0.0, "pitch": -10.0, "target": (0, 0, 0.5)}
     ground_height: ClassVar[float] = 0.0
     checks_physics_steps: ClassVar[bool] = False
@@ -118,13 +122,13 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
         p.setGravity(0.0, 0.0, -models.GRAVITY, physicsClientId=cid)
         p.setPhysicsEngineParameter(fixedTimeStep=self.time_step, numSubSteps=0, physicsClientId=cid)
         self._body = p.loadURDF(
-            str(urdf_path(self.robot)),
+            str(urdf_path(self.urdf or self.robot)),
             useFixedBase=True,
             flags=p.URDF_USE_INERTIA_FROM_FILE,
             physicsClientId=cid,
         )
         self._joints = list(range(p.getNumJoints(self._body, physicsClientId=cid)))
-        if len(self._joints) != self.n:
+        if self.urdf is None and len(self._joints) != self.n:
             raise RuntimeError(f"{self.robot}: PyBullet has {len(self._joints)} joints, model has {self.n}")
         self._actuated = list(self.model.actuated)
         self._links = [-1, *self._joints]
@@ -135,7 +139,11 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
             )  # fmt: skip
         # Default velocity motors off, so that TORQUE_CONTROL alone drives the joints.
         p.setJointMotorControlArray(
-            self._body, self._joints, p.VELOCITY_CONTROL, forces=[0.0] * self.n, physicsClientId=cid
+            self._body,
+            self._joints,
+            p.VELOCITY_CONTROL,
+            forces=[0.0] * len(self._joints),
+            physicsClientId=cid,
         )
         self._nominal_inertia = {
             link: p.getDynamicsInfo(self._body, link, physicsClientId=cid)[:3:2] for link in self._links
@@ -151,8 +159,8 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
             np.array([bool(pattern >> j & 1) for j in range(self.m)]) for pattern in range(2**self.m)
         ]
         self._steps = 0
-        self._q: list[float] = [0.0] * self.n
-        self._qd: list[float] = [0.0] * self.n
+        self._q: list[float] = [0.0] * len(self._joints)
+        self._qd: list[float] = [0.0] * len(self._joints)
 
     # ------------------------------------------------------------------ simulation helpers
     def _set_mass_scale(self, scale: float) -> None:
@@ -289,15 +297,21 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
         return obs, reward, terminated, truncated, info
 
     def _base_info(
-        self, u: list[float], hits: np.ndarray, extra: list[float]
+        self,
+        u: list[float],
+        hits: np.ndarray,
+        extra: list[float],
+        q: list[float] | None = None,
+        qd: list[float] | None = None,
     ) -> tuple[dict[str, Any], np.ndarray]:
         """The info every env reports, plus a vector of ``extra`` floats for the task.
 
+        ``q``, ``qd``: the model's coordinates when they are not the simulated joints' (a floating base).
         All per-step vectors are views into one fresh array (one allocation per step instead
         of five); none of them is shared with the observation or with the next step.
         """
         n, m = self.n, self.m
-        buf = np.array(self._q + self._qd + u + extra)
+        buf = np.array((self._q if q is None else q) + (self._qd if qd is None else qd) + u + extra)
         info = {
             "t": self._steps * self.control_dt,
             "q": buf[:n],

@@ -28,6 +28,12 @@ DEEP_SCUFF = 0.01
 class Biped5StepEnv(PyBulletRobotEnv):
     """One step of the planar 5-DOF biped with a pinned point foot, tracking (39)–(40).
 
+    .. note:: Superseded by ``pdqp_gym/Biped5Step-v2`` (:mod:`pdqp_gym.envs.biped5_step_v2`). v0 kept
+       for reproducibility; it counts physically impossible steps as successes: its pin can pull on the
+       ground and hold any sideways force, and its kinematic touchdown accepts any downward crossing
+       0.25 ℓ ahead (flung legs, 1 cm penetration, steps 60 % long). v2 checks the contact, the step
+       and the impact.
+
     The stance foot is a pin joint to the world (q1, unactuated); the swing foot has no
     collision shape, and touchdown is detected kinematically: the step ends when the swing
     foot comes down to the ground. Desired outputs are the canonical walking functions (40)

@@ -15,6 +15,11 @@ from pdqp_gym.references.biped5_outputs import Biped5Outputs
 class Biped5StepV1Env(Biped5StepEnv):
     """One step of the planar 5-DOF biped with a pinned point foot, tracking (39)–(40).
 
+    .. note:: Superseded by ``pdqp_gym/Biped5Step-v2`` (:mod:`pdqp_gym.envs.biped5_step_v2`). v1 kept
+       for reproducibility (the shipped agents were trained on it); like v0 it counts physically
+       impossible steps as successes (a pin that pulls, a kinematic touchdown that accepts flung legs),
+       and its gait is not periodic. v2 checks the contact, the step and the impact.
+
     As ``Biped5Step-v0`` (action space, terminations, arguments: see
     :class:`pdqp_gym.envs.biped5_step_v0.Biped5StepEnv`), with two differences:
 

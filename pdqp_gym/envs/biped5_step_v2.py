@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, ClassVar
 
@@ -11,8 +10,9 @@ from gymnasium import spaces
 
 from pdqp_gym import models
 from pdqp_gym.envs.base import POSITION_BOUND, VELOCITY_BOUND, PyBulletRobotEnv
+from pdqp_gym.envs.biped5_task import check_friction, check_init_noise, controller_defaults, task_gait
 from pdqp_gym.models.biped5_impact import Biped5Impact
-from pdqp_gym.references import Biped5Gait, walking_gait
+from pdqp_gym.references import Biped5Gait
 from pdqp_gym.references.biped5_outputs import Biped5Outputs
 from pdqp_gym.references.nominal_step import ground_reaction
 
@@ -44,11 +44,6 @@ TERMINATIONS = (
     "impact_slip", "no_liftoff", "nan",
 )  # fmt: skip
 """Every ``termination_reason`` of a terminated episode (a truncated one has ``"time_limit"``)."""
-
-
-def _is_walking_gait(gait: Biped5Gait) -> bool:
-    walk = walking_gait()
-    return bool(np.array_equal(gait.alpha, walk.alpha) and np.array_equal(gait.q0, walk.q0))
 
 
 class Biped5StepV2Env(PyBulletRobotEnv):
@@ -119,10 +114,15 @@ class Biped5StepV2Env(PyBulletRobotEnv):
     ``t``, ``q``, ``qd``, ``torque``, ``limit_hit``, ``mass_scale``, ``termination_reason`` as in every
     pdqp_gym env; ``is_success``; ``error`` = y (4), ``error_rate`` = ẏ (4), ``tau`` = τ(q) [s] (before
     clamping), ``phase`` = δp_hip(q) of (41) [m], ``swing_foot`` (x, z) [m], ``ground_reaction``
-    (F_x, F_z) [N] (the worst of the physics steps of this env step: smallest F_z), ``reward_tracking``,
-    ``reward_ctrl``, ``reward_step``. At a touchdown also ``touchdown``: a dict with ``t`` [s],
-    ``step_length`` [m], ``tau`` [s], ``rms_error`` [rad], ``impulse`` (F_x, F_z) [N·s],
-    ``liftoff_velocity`` (ẋ, ż) [m/s] of the old stance foot, ``q``, ``qd`` (the interpolated state).
+    (F_x, F_z) [N] (of the env step's physics step with the largest friction demand |F_x| / F_z),
+    ``reward_tracking``, ``reward_ctrl``, ``reward_step``; as ``Biped5Walk``: ``hip_position`` (x, z) [m]
+    (the stance foot is the origin), ``steps_completed`` (1 at success, else 0), ``contact_violations``
+    (1 when the episode ended as ``"liftoff"`` or ``"slip"``), ``step_rmse`` and ``poincare_errors``
+    (one entry after a touchdown). At a touchdown also ``touchdown``: a dict with ``t`` [s],
+    ``step_length`` [m], ``tau`` [s], ``rms_error`` [rad] (RMS over the step and the four outputs),
+    ``impulse`` (F_x, F_z) [N·s], ``liftoff_velocity`` (ẋ, ż) [m/s] of the old stance foot, ``q``,
+    ``qd`` (the interpolated state) and ``poincare_error``: the distance of the post-impact, relabelled
+    state from the gait's start, |(q⁺ − q0, q̇⁺ − q̇0)| [rad, rad/s].
 
     ## Arguments
     ``gait`` (a ``Biped5Gait``; default ``walking_gait()``; a gait without a phase domain gets [0, T]),
@@ -143,6 +143,8 @@ class Biped5StepV2Env(PyBulletRobotEnv):
     checks_physics_steps = True
     success_reasons: ClassVar[tuple[str, ...]] = ("step_complete",)
     error_scale: ClassVar[float] = TRACKING_SCALE
+    lists_shipped_agents: ClassVar[bool] = False
+    """The shipped learned agents were trained on ``Biped5Step-v1``; evaluation lists them there only."""
 
     def __init__(
         self,
@@ -153,22 +155,12 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         horizon: float | None = None,
         **kwargs: Any,
     ) -> None:
-        gait = walking_gait() if gait is None else gait
-        if not isinstance(gait, Biped5Gait):
-            raise ValueError(f"gait must be a pdqp_gym.references.Biped5Gait, got {type(gait).__name__}")
-        if not (math.isfinite(init_noise) and init_noise >= 0):
-            raise ValueError(f"init_noise must be >= 0, got {init_noise!r}")
-        if not (isinstance(friction, (int, float)) and math.isfinite(friction) and friction > 0):
-            raise ValueError(f"friction must be a finite number > 0, got {friction!r}")
-        if gait.phase_range is None:
-            gait = dataclasses.replace(gait, phase_range=[0.0, gait.duration])
+        gait = task_gait(gait)
+        friction, init_noise = check_friction(friction), check_init_noise(init_noise)
         super().__init__(horizon=2.0 * gait.duration if horizon is None else horizon, **kwargs)
         self.gait = self.reference = gait
-        # Key of the controllers' documented defaults (pdqp_gym.baselines.defaults.DEFAULTS): they were
-        # fixed for the walking gait and for the one-step gait; any other gait gets the latter's.
-        self.controller_defaults = "biped5_walk" if _is_walking_gait(gait) else "biped5"
-        self.friction = float(friction)
-        self.init_noise = float(init_noise)
+        self.controller_defaults = controller_defaults(gait)
+        self.friction, self.init_noise = friction, init_noise
         self._outputs = Biped5Outputs(self.model, gait, "phase")
         self._inv_umax2 = [1.0 / (lim * lim) for lim in self._u_max]
         self._hip_min = HIP_MIN * (self.model.Lc + self.model.Lt)
@@ -210,6 +202,7 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         self._reason: str | None = None
         self._touchdown: dict[str, Any] | None = None
         self._grf: list[float] | None = None
+        self._grf_demand = 0.0
         self._sim_steps = 0
         self._sum_y2 = 0.0
         self._samples = 0
@@ -227,8 +220,9 @@ class Biped5StepV2Env(PyBulletRobotEnv):
             return True
         qdd = [(b - a) / dt for a, b in zip(qd_prev, self._qd)]
         fx, fz = ground_reaction(self._truth, np.array(q_prev), np.array(qd_prev), np.array(qdd)).tolist()
-        if self._grf is None or fz < self._grf[1]:
-            self._grf = [fx, fz]
+        demand = abs(fx) / fz if fz > 0.0 else math.inf
+        if self._grf is None or demand >= self._grf_demand:
+            self._grf, self._grf_demand = [fx, fz], demand
         if fz < 0.0:
             self._reason = "liftoff"
             return True
@@ -265,10 +259,14 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         n = self._samples + 1
         rms = math.sqrt((self._sum_y2 + float(y @ y)) / (4 * n))
         tau = self._outputs.tau(0.0, q)
-        _, impulse, foot = self._true_impact().impact(q, qd)
+        impact = self._true_impact()
+        _, impulse, foot = impact.impact(q, qd)
+        q_plus, qd_plus = impact.reset_map(q, qd)
+        gait = self.gait
+        poincare = math.sqrt(float(np.sum((q_plus - gait.q0) ** 2) + np.sum((qd_plus - gait.qd0) ** 2)))
         self._touchdown = {
             "t": t, "step_length": x, "tau": tau, "rms_error": rms, "impulse": impulse,
-            "liftoff_velocity": foot, "q": q, "qd": qd,
+            "liftoff_velocity": foot, "q": q, "qd": qd, "poincare_error": poincare,
         }  # fmt: skip
         _, z_hip, z_knee, z_sw_knee, _, _ = self.model.points(q)
         if x > (1.0 + STEP_LENGTH_TOL) * self._ell:
@@ -305,7 +303,8 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         reward_ctrl = -CTRL_WEIGHT * sum(v * v * w for v, w in zip(u, self._inv_umax2))
         reward_step = STEP_BONUS if reason == "step_complete" else 0.0
         info, _ = self._base_info(u, hits, [])
-        x_sw, z_sw = self.model.points(q)[4:] if reason != "nan" else (math.nan, math.nan)
+        x_hip, z_hip, _, _, x_sw, z_sw = self.model.points(q) if reason != "nan" else (math.nan,) * 6
+        td = self._touchdown
         info.update(
             error=y,
             error_rate=dy,
@@ -318,9 +317,14 @@ class Biped5StepV2Env(PyBulletRobotEnv):
             reward_step=reward_step,
             termination_reason=reason,
             is_success=reason in self.success_reasons,
+            hip_position=np.array([x_hip, z_hip]),
+            steps_completed=int(reason == "step_complete"),
+            contact_violations=int(reason in ("liftoff", "slip")),
+            step_rmse=() if td is None else (td["rms_error"],),
+            poincare_errors=() if td is None else (td["poincare_error"],),
         )
-        if self._touchdown is not None:
-            info["touchdown"] = dict(self._touchdown)
+        if td is not None:
+            info["touchdown"] = dict(td)
         self._grf = None
         reward = reward_tracking + reward_ctrl + reward_step
         return obs, reward, reason is not None, reason, info

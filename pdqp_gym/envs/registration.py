@@ -10,6 +10,7 @@ ENV_IDS = {
     "pdqp_gym/Biped5Step-v0": "pdqp_gym.envs.biped5_step_v0:Biped5StepEnv",
     "pdqp_gym/Biped5Step-v1": "pdqp_gym.envs.biped5_step_v1:Biped5StepV1Env",
     "pdqp_gym/Biped5Step-v2": "pdqp_gym.envs.biped5_step_v2:Biped5StepV2Env",
+    "pdqp_gym/Biped5Walk-v0": "pdqp_gym.envs.biped5_walk_v0:Biped5WalkEnv",
 }
 """The base envs: actions are torques in physical units."""
 

@@ -78,3 +78,49 @@ def test_make_rejects_controllers_without_a_biped_version(make_env):
     env = make_env("pdqp_gym/Biped5Step-v1")
     with pytest.raises(ValueError, match="not available for robot 'biped5'"):
         make("pd_gravity", env)
+
+
+# ---------------------------------------------------------------------------- the walking gait's defaults
+def test_walking_gait_defaults_follow_the_same_rules():
+    """BIPED5_WALK: the one-step gait's rule (ω, D̄ at q0, k0, ε) applied to the walking gait."""
+    from pdqp_gym.baselines.defaults import (
+        BIPED5_WALK,
+        BIPED5_WALK_D_A,
+        BIPED5_WALK_D_Y,
+        ROBUST_BOUNDS_BIPED5_WALK,
+    )
+
+    from pdqp_gym.references import walking_gait
+
+    gait = walking_gait()
+    d_y, d_a = nominal_inertias(gait)
+    np.testing.assert_allclose(d_y, BIPED5_WALK_D_Y, atol=1e-6)
+    np.testing.assert_allclose(d_a, BIPED5_WALK_D_A, atol=1e-6)
+    for name, kind in (("mb_pdqp", "mb"), ("mf_pdqp", "mf")):
+        rule = pdqp_gains(BIPED5_OMEGA, kind, gait)
+        for key in ("Kp", "Kd"):
+            np.testing.assert_allclose(BIPED5_WALK[name][key], rule[key], rtol=1e-4)
+        assert BIPED5_WALK[name]["k0"] == BIPED5_OMEGA / 4
+        assert damping_margin(BIPED5_OMEGA, kind, gait) <= 0.7
+    assert BIPED5_WALK["io_qp"] == BIPED5["io_qp"]
+    d1, d2 = biped5_robust_bounds(gait=gait)
+    assert np.all(np.asarray(ROBUST_BOUNDS_BIPED5_WALK["delta1_bar"]) >= np.asarray(d1))
+    np.testing.assert_allclose(ROBUST_BOUNDS_BIPED5_WALK["delta1_bar"], d1, rtol=1e-3)
+    np.testing.assert_allclose(ROBUST_BOUNDS_BIPED5_WALK["delta2_bar"], d2, atol=1e-3)
+
+
+@pytest.mark.parametrize("env_id", ["pdqp_gym/Biped5Step-v2", "pdqp_gym/Biped5Walk-v0"])
+def test_make_uses_the_walking_gait_defaults_on_its_envs(env_id, make_env):
+    from pdqp_gym.baselines.defaults import BIPED5_WALK
+
+    env = make_env(env_id)
+    assert env.unwrapped.controller_defaults == "biped5_walk"
+    for name in ("io_qp", "robust_io_qp", "mb_pdqp", "mf_pdqp"):
+        ctrl = make(name, env)
+        params = ctrl.parameters()
+        for key, value in BIPED5_WALK[name].items():
+            if key in params:
+                got = np.asarray(params[key], float)
+                want = np.asarray(value, float)
+                np.testing.assert_allclose(np.diag(got) if got.ndim == 2 and want.ndim == 1 else got, want)
+    assert make("mf_pdqp", env).clock is not None

@@ -126,3 +126,47 @@ def test_every_column_is_documented():
     doc = (Path(__file__).resolve().parents[2] / "docs" / "evaluation.md").read_text()
     missing = [c for c in COLUMNS if f"`{c}`" not in doc]
     assert not missing, f"columns without a definition in docs/evaluation.md: {missing}"
+
+
+def test_walking_metrics_by_hand():
+    from pdqp_gym.evaluation.metrics import task_metrics
+
+    first = {"hip_position": np.array([-0.1, 0.58])}
+    last = {"hip_position": np.array([4.9, 0.57]), "steps_completed": 20, "contact_violations": 3,
+            "step_rmse": (0.01, 0.03), "poincare_errors": (0.2, 0.1, 0.05)}  # fmt: skip
+    m = task_metrics(first, last, 10.0)
+    assert m == {"steps_completed": 20, "mean_speed": pytest.approx(0.5), "contact_violations": 3,
+                 "step_rmse": pytest.approx(0.02), "poincare_error": pytest.approx(0.35 / 3),
+                 "poincare_error_last": 0.05}  # fmt: skip
+    empty = task_metrics({}, {}, 1.0)  # the cart-pole: no walking
+    assert empty["steps_completed"] == 0 and empty["contact_violations"] == 0
+    assert all(
+        math.isnan(empty[k]) for k in ("mean_speed", "step_rmse", "poincare_error", "poincare_error_last")
+    )
+
+
+def test_an_env_with_its_own_success_reasons_decides_success():
+    from pdqp_gym.evaluation.metrics import is_success
+
+    assert is_success("biped5", "walked", ("walked",)) and not is_success("biped5", "walked")
+    assert not is_success("biped5", "step_complete", ("walked",))
+
+
+@pytest.mark.parametrize(
+    ("env", "kwargs", "reason", "steps"),
+    [
+        ("pdqp_gym/Biped5Walk-v0", {"target_steps": 2}, "walked", 2),
+        ("pdqp_gym/Biped5Step-v2", {}, None, None),
+    ],
+)
+def test_episodes_of_the_biped_envs_carry_the_walking_metrics(env, kwargs, reason, steps):
+    from pdqp_gym.evaluation.episode import run_episode
+    from pdqp_gym.evaluation.spec import Episode
+
+    row, _ = run_episode(Episode("io_qp", env, 1.0, 0, "default", {}, kwargs))
+    assert row["status"] == "ok" and row["mean_speed"] > 0.4
+    if reason is not None:
+        assert row["termination_reason"] == reason and row["success"] and row["steps_completed"] == steps
+    else:  # one step: counted when it completes (io_qp completes the step on seed 0)
+        assert row["steps_completed"] == int(row["success"]) == 1 and row["contact_violations"] == 0
+    assert row["step_rmse"] < 0.01 and math.isfinite(row["poincare_error"])

@@ -6,6 +6,7 @@ import pytest
 from pdqp_gym.evaluation import SpecError, Sweep, preset
 from pdqp_gym.evaluation.spec import (
     Episode,
+    env_class,
     latest_env_ids,
     parse_mass_scales,
     parse_seeds,
@@ -95,7 +96,8 @@ def test_plan_takes_the_controllers_from_the_registry():
         from pdqp_gym.evaluation.controllers import agent_controllers
 
         robot = robot_of(env_id)
-        assert ran == sorted(baselines.available(robot) + agent_controllers(robot))
+        agents = agent_controllers(robot) if getattr(env_class(env_id), "lists_shipped_agents", True) else []
+        assert ran == sorted(baselines.available(robot) + agents)
     named = Sweep(
         controllers=["pd"], envs=["CartPole-v0", "CartPoleTrack-v0"], mass_scales="1,3", seeds="0-2"
     )

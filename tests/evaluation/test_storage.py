@@ -7,7 +7,7 @@ import math
 
 import pytest
 from pdqp_gym.evaluation import ResultsFileError
-from pdqp_gym.evaluation.metrics import COLUMNS
+from pdqp_gym.evaluation.metrics import COLUMNS, SCHEMA_VERSION
 from pdqp_gym.evaluation.storage import (
     HEADER,
     ResultsStore,
@@ -54,7 +54,7 @@ def test_append_and_reopen(tmp_path):
     frame = load_results(tmp_path)
     assert list(frame.columns) == list(COLUMNS) and len(frame) == 3 and frame["seed"].dtype.kind == "i"
     manifest = json.loads((tmp_path / "sweep.json").read_text())
-    assert manifest["schema"] == 1 and len(manifest["runs"]) == 2
+    assert manifest["schema"] == SCHEMA_VERSION and len(manifest["runs"]) == 2
 
 
 @pytest.mark.parametrize("cut", [1, 10, "crc"])

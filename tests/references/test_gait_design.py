@@ -54,15 +54,21 @@ def test_the_nominal_step_is_feasible_with_margin(gait, step):
     assert np.max(np.abs(step.grf[:, 0]) / step.grf[:, 1]) <= tg.friction + 1e-3
 
 
-def test_post_impact_state_is_close_to_the_start(gait, step):
-    """The optimisation's periodicity term: the step could repeat (numbers in docs/biped_gait.md)."""
+def test_the_one_step_gait_is_not_periodic(gait, step):
+    """Periodicity was only a cost of this design: after the impact q is back to 0.004 rad but q̇ misses
+    q̇0 by 0.36 rad/s (docs/biped_gait.md), and the step cannot repeat; the walking gait
+    (tests/references/test_walking_gait.py) is periodic by construction."""
     q_plus, qd_plus = Biped5Impact().reset_map(step.q[-1], step.qd[-1])
     achieved = gait.extra["achieved"]
     assert np.linalg.norm(q_plus - gait.q0) == pytest.approx(achieved["post_impact_q_error_rad"], abs=2e-4)
     assert np.linalg.norm(qd_plus - gait.qd0) == pytest.approx(
         achieved["post_impact_qd_error_radps"], abs=2e-3
     )
-    assert np.linalg.norm(q_plus - gait.q0) < 0.05
+    assert np.linalg.norm(q_plus - gait.q0) < 0.05 and np.linalg.norm(qd_plus - gait.qd0) > 0.3
+    from pdqp_gym.references.zero_dynamics import evaluate
+
+    zd = evaluate(gait, load("biped5"), Biped5Impact())
+    assert zd.kappa[-1] > 0.0 and np.isnan(zd.fixed_point)  # gravity takes energy out: no periodic orbit
 
 
 def test_the_design_problem_reproduces_the_shipped_gait(gait):
