@@ -55,6 +55,7 @@ def rollout(env: gym.Env, controller: Any, *, seed: int | None = 0, options: dic
             record_V: bool = True) -> StepRollout:  # fmt: skip
     """Run ``controller`` on ``env`` from ``env.reset(seed=seed, options=options)`` until the episode ends."""
     base = env.unwrapped
+    nan4 = np.full(4, math.nan)  # Biped5Step-v2 reports no time-parameterised error
     controller.reset()
     _, info = env.reset(seed=seed, options=options)
     rec: dict[str, list] = {k: [] for k in ("t", "q", "qd", "u", "et", "ep", "V", "delta", "status", "swing")}
@@ -66,8 +67,8 @@ def rollout(env: gym.Env, controller: Any, *, seed: int | None = 0, options: dic
         rec["t"].append(t)
         rec["q"].append(q)
         rec["qd"].append(qd)
-        rec["et"].append(info["error_time"])
-        rec["ep"].append(info["error"])  # Biped5Step-v1: phase-parameterised
+        rec["et"].append(info.get("error_time", nan4))
+        rec["ep"].append(info["error"])  # Biped5Step-v1, -v2: phase-parameterised
         rec["swing"].append(info["swing_foot"])
         rec["V"].append(d.V if record_V else math.nan)
         rec["delta"].append(d.delta)
@@ -93,7 +94,7 @@ def metrics(r: StepRollout, u_max: np.ndarray) -> dict[str, float]:
         "step_complete": float(done),
         "rms_error_phase": float(np.sqrt(np.mean(r.error_phase**2))),
         "max_error_phase": float(np.abs(r.error_phase).max()),
-        "rms_error_time": float(np.sqrt(np.mean(r.error_time**2))),
+        "rms_error_time": float(np.sqrt(np.mean(r.error_time**2))),  # NaN on v2
         "touchdown_time": r.t_end if done else math.nan,
         "touchdown_error": r.t_end - r.duration if done else math.nan,
         "max_torque": float(np.abs(r.u).max()),
@@ -105,12 +106,12 @@ def metrics(r: StepRollout, u_max: np.ndarray) -> dict[str, float]:
 
 
 def run(name: str, mass_scale: float = 1.0, seed: int | None = 0, options: dict | None = None,
-        **overrides: Any) -> StepRollout:  # fmt: skip
-    """Make ``Biped5Step-v1`` at ``mass_scale`` and controller ``name`` (defaults + ``overrides``), roll out
-    once."""
+        env_id: str = ENV_ID, **overrides: Any) -> StepRollout:  # fmt: skip
+    """Make ``env_id`` (default ``Biped5Step-v1``) at ``mass_scale`` and controller ``name`` (defaults +
+    ``overrides``), roll out once."""
     from pdqp_gym.baselines import make
 
-    env = gym.make(ENV_ID, mass_scale=mass_scale)
+    env = gym.make(env_id, mass_scale=mass_scale)
     try:
         ctrl = make(name, env, **overrides)
         return rollout(env, ctrl, seed=seed, options=options)

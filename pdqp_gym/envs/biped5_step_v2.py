@@ -162,6 +162,7 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         self.controller_defaults = controller_defaults(gait)
         self.friction, self.init_noise = friction, init_noise
         self._outputs = Biped5Outputs(self.model, gait, "phase")
+        self._c0, self._c1 = (float(c) for c in self.model.phase_gradient[:2])  # δp_hip of (41)
         self._inv_umax2 = [1.0 / (lim * lim) for lim in self._u_max]
         self._hip_min = HIP_MIN * (self.model.Lc + self.model.Lt)
         self._T = float(gait.duration)
@@ -285,39 +286,44 @@ class Biped5StepV2Env(PyBulletRobotEnv):
 
     def _evaluate(self, u: list[float], hits: np.ndarray):
         reason = self._reason
-        q, qd = np.array(self._q), np.array(self._qd)
+        q, qd = self._q, self._qd
         t = self._steps * self.control_dt
         if reason == "nan":
-            y = dy = np.zeros(4)
+            y = dy = [0.0] * 4
+            reward_tracking = tau = math.nan
+            points = (math.nan,) * 6
         else:
-            y, dy, _, _ = self._outputs.evaluate(0.0, q, qd)
+            y, dy = self._outputs.errors(0.0, q, qd)
+            y2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] + y[3] * y[3]
             if reason is None:
-                self._sum_y2 += float(y @ y)
+                self._sum_y2 += y2
                 self._samples += 1
-        obs = np.concatenate([q, qd, y, dy, [t / self._T]])
+            reward_tracking = math.exp(-y2 / (TRACKING_SCALE * TRACKING_SCALE))
+            tau = self._outputs.tau(0.0, q)
+            points = self.model.points(q)
+        obs = np.array(q + qd + y + dy + [t / self._T])
         if reason == "nan":
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        reward_tracking = (
-            math.exp(-float(y @ y) / (TRACKING_SCALE * TRACKING_SCALE)) if reason != "nan" else 0.0
-        )
+            reward_tracking = 0.0
         reward_ctrl = -CTRL_WEIGHT * sum(v * v * w for v, w in zip(u, self._inv_umax2))
         reward_step = STEP_BONUS if reason == "step_complete" else 0.0
-        info, _ = self._base_info(u, hits, [])
-        x_hip, z_hip, _, _, x_sw, z_sw = self.model.points(q) if reason != "nan" else (math.nan,) * 6
+        x_hip, z_hip, _, _, x_sw, z_sw = points
+        grf = self._grf if self._grf is not None else [math.nan, math.nan]
+        info, v = self._base_info(u, hits, [*y, *dy, x_sw, z_sw, *grf, x_hip, z_hip])
         td = self._touchdown
         info.update(
-            error=y,
-            error_rate=dy,
-            tau=self._outputs.tau(0.0, q) if reason != "nan" else math.nan,
-            phase=self.model.phase(q),
-            swing_foot=np.array([x_sw, z_sw]),
-            ground_reaction=np.array(self._grf if self._grf is not None else [math.nan, math.nan]),
+            error=v[:4],
+            error_rate=v[4:8],
+            tau=tau,
+            phase=self._c0 * q[0] + self._c1 * q[1],
+            swing_foot=v[8:10],
+            ground_reaction=v[10:12],
             reward_tracking=reward_tracking,
             reward_ctrl=reward_ctrl,
             reward_step=reward_step,
             termination_reason=reason,
             is_success=reason in self.success_reasons,
-            hip_position=np.array([x_hip, z_hip]),
+            hip_position=v[12:14],
             steps_completed=int(reason == "step_complete"),
             contact_violations=int(reason in ("liftoff", "slip")),
             step_rmse=() if td is None else (td["rms_error"],),

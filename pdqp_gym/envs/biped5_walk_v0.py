@@ -11,6 +11,7 @@ from gymnasium import spaces
 
 from pdqp_gym.envs.base import POSITION_BOUND, VELOCITY_BOUND, PyBulletRobotEnv
 from pdqp_gym.envs.biped5_task import check_friction, check_init_noise, controller_defaults, task_gait
+from pdqp_gym.models.biped5_impact import Biped5Impact
 from pdqp_gym.references import Biped5Gait
 from pdqp_gym.references.biped5_outputs import Biped5Outputs
 
@@ -95,7 +96,8 @@ class Biped5WalkEnv(PyBulletRobotEnv):
     ## Episode end
     Terminated with ``info["termination_reason"]``:
 
-    - ``"walked"``: the ``target_steps``-th touchdown (default 20; success);
+    - ``"walked"``: one physics step after the ``target_steps``-th touchdown (default 20; success), when
+      its impact has resolved;
     - ``"fell"``: the hip is lower than 60 % of the leg length, the torso leans more than 1 rad, or a
       knee is below the ground;
     - ``"slip"``: the stance foot has slid more than 1 cm along the ground since it landed (its
@@ -117,7 +119,8 @@ class Biped5WalkEnv(PyBulletRobotEnv):
     ``step_lengths`` [m], ``step_durations`` [s], ``step_rmse`` [rad] of the completed steps (tuples,
     RMS over the step and the four outputs); ``poincare_errors``: for each touchdown, the distance of the
     post-impact pinned state from the gait's start, |(q⁺ − q0, q̇⁺ − q̇0)| [rad, rad/s] (the Poincaré map's
-    distance from its fixed point); ``reward_tracking``, ``reward_ctrl``, ``reward_step``.
+    distance from its fixed point), with q⁺, q̇⁺ the rigid impact map (``biped5_impact``, the simulated
+    inertia) of the state just before first contact; ``reward_tracking``, ``reward_ctrl``, ``reward_step``.
 
     ## Arguments
     ``gait`` (a ``Biped5Gait`` with a periodic step; default ``walking_gait()``), ``friction`` μ (0.8),
@@ -181,6 +184,7 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         high = np.array([POSITION_BOUND] * 5 + [VELOCITY_BOUND] * 5 + [10 * POSITION_BOUND] * 4
                         + [10 * VELOCITY_BOUND] * 4 + [self.horizon / T + 1.0])  # fmt: skip
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
+        self._impact: tuple[float, Biped5Impact] | None = None
         self._stance = 0
         self._set_stance(0)
 
@@ -285,6 +289,7 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         self._violations = 0
         self._forces = ((0.0, 0.0), (0.0, 0.0))
         self._new_step = False
+        self._impact_pending = False
         obs, info = super().reset(seed=seed, options=options)
         return obs, info
 
@@ -292,6 +297,12 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         """Remember where the stance foot landed (for the slip measure)."""
         x, _, psi = self._foot(self._q, self._stance)
         self._foot0 = (x, psi)
+
+    def _true_impact(self) -> Biped5Impact:
+        """The simulated robot's impact map (``mass_scale`` applied), built once per scale."""
+        if self._impact is None or self._impact[0] != self.mass_scale:
+            self._impact = (self.mass_scale, Biped5Impact(mass_scale=self.mass_scale))
+        return self._impact[1]
 
     def _contact(self, leg: int) -> tuple[float, float, float]:
         """(F_x, F_z, |F_t|) [N] of the ground on leg ``leg``'s foot, summed over its contact points."""
@@ -313,6 +324,11 @@ class Biped5WalkEnv(PyBulletRobotEnv):
             self._reason = "nan"
             return True
         q = self._q
+        if self._impact_pending:  # the impact of the last touchdown has resolved (see _touchdown)
+            self._impact_pending = False
+            if self._steps_done >= self.target_steps:
+                self._reason = "walked"
+                return True
         st, sw = self._stance, 1 - self._stance
         fs, fw = self._contact(st), self._contact(sw)
         self._forces = ((fs[0], fs[1]), (fw[0], fw[1]))
@@ -321,10 +337,7 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         t_step = self._sim_steps * self.time_step - self._t_step0
         if fw[1] > 0.0:
             if x_sw - x_st >= MIN_STEP_FRACTION * self._ell:
-                self._touchdown(x_sw - x_st, t_step)  # the old stance foot may leave the ground here
-                if self._steps_done >= self.target_steps:
-                    self._reason = "walked"
-                    return True
+                self._touchdown(x_sw - x_st, t_step, q_prev, qd_prev)
                 return False
             if t_step > GRACE_FRACTION * self._T:
                 self._reason = "scuff"
@@ -349,8 +362,20 @@ class Biped5WalkEnv(PyBulletRobotEnv):
                 return True
         return False
 
-    def _touchdown(self, length: float, duration: float) -> None:
-        """Relabel the legs: the swing foot, now on the ground, becomes the stance foot."""
+    def _touchdown(self, length: float, duration: float, q_minus, qd_minus) -> None:
+        """Relabel the legs: the swing foot, now on the ground, becomes the stance foot.
+
+        The Poincaré error is taken at the pre-impact state (q_minus, qd_minus: before the physics step of
+        first contact) through the rigid impact map of the simulated robot (``biped5_impact``): PyBullet's
+        contact solver spreads the impulse over two physics steps (a small part at first contact), and
+        the controller's torques move the light legs by ~1 rad/s per millisecond meanwhile, so the
+        simulated velocities right after the contact do not measure the impact.
+        """
+        q, qd = self.pinned(q_minus, qd_minus)
+        q_plus, qd_plus = self._true_impact().reset_map(q, qd)
+        gait = self.gait
+        error = float(np.sum((q_plus - gait.q0) ** 2) + np.sum((qd_plus - gait.qd0) ** 2))
+        self._poincare += (math.sqrt(error),)
         self._steps_done += 1
         self._lengths += (length,)
         self._durations += (duration,)
@@ -360,52 +385,51 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         self._set_stance(1 - self._stance)
         self._start_stance()
         self._new_step = True
-        q, qd = self.pinned(self._q, self._qd)
-        gait = self.gait
-        error = sum((a - b) ** 2 for a, b in zip(q + qd, [*gait.q0, *gait.qd0]))
-        self._poincare += (math.sqrt(error),)
+        self._impact_pending = True  # "walked" waits for the next physics step: the impact resolves there
 
     def _evaluate(self, u: list[float], hits: np.ndarray):
         if self._sim_steps == 0:
             self._start_stance()
         reason = self._reason
         q, qd = self.pinned(self._q, self._qd)
-        qa, qda = np.array(q), np.array(qd)
         t_step = self._sim_steps * self.time_step - self._t_step0
         if reason == "nan":
-            y = dy = np.zeros(4)
+            y = dy = [0.0] * 4
             tau = math.nan
+            reward_tracking = 0.0
         else:
-            y, dy, _, _ = self._outputs.evaluate(0.0, qa, qda)
-            tau = self._outputs.tau(0.0, qa)
-            self._sum_y2 += float(y @ y)
+            y, dy = self._outputs.errors(0.0, q, qd)
+            tau = self._outputs.tau(0.0, q)
+            y2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] + y[3] * y[3]
+            self._sum_y2 += y2
             self._samples += 1
-        obs = np.concatenate([qa, qda, y, dy, [t_step / self._T]])
+            reward_tracking = math.exp(-y2 / (TRACKING_SCALE * TRACKING_SCALE))
+        obs = np.array(q + qd + y + dy + [t_step / self._T])
         if reason == "nan":
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        reward_tracking = (
-            math.exp(-float(y @ y) / (TRACKING_SCALE * TRACKING_SCALE)) if reason != "nan" else 0.0
-        )
         reward_ctrl = -CTRL_WEIGHT * sum(v * v * w for v, w in zip(u, self._inv_umax2))
         reward_step = STEP_BONUS if self._new_step else 0.0
         self._new_step = False
         x_st, z_st, psi_st = self._foot(self._q, self._stance)
         x0, psi0 = self._foot0
-        info, _ = self._base_info(u, hits, [], q, qd)
+        (f1, f2), (f3, f4) = self._forces
+        sim_q, sim_qd = self._q, self._qd
+        extra = [*y, *dy, sim_q[0], sim_q[1], sim_qd[0], sim_qd[1], x_st, z_st, f1, f2, f3, f4]
+        info, v = self._base_info(u, hits, extra, q, qd)  # v: views into one fresh array
         info.update({
             "termination_reason": reason,
             "is_success": reason in self.success_reasons,
-            "error": y,
-            "error_rate": dy,
+            "error": v[:4],
+            "error_rate": v[4:8],
             "tau": tau,
             "t_step": t_step,
             "stance_leg": self._stance,
             "steps_completed": self._steps_done,
-            "hip_position": np.array(self._q[:2]),
-            "hip_velocity": np.array(self._qd[:2]),
-            "stance_foot": np.array([x_st, z_st]),
+            "hip_position": v[8:10],
+            "hip_velocity": v[10:12],
+            "stance_foot": v[12:14],
             "slip": x_st - x0 + FOOT_RADIUS * (psi_st - psi0),
-            "contact_forces": np.array(self._forces),
+            "contact_forces": v[14:18].reshape(2, 2),
             "contact_violations": self._violations,
             "step_lengths": self._lengths,
             "step_durations": self._durations,

@@ -81,6 +81,7 @@ class Biped5Outputs(Outputs):
         self.H = np.asarray(model.H, dtype=float)
         self.c = np.asarray(model.phase_gradient, dtype=float)
         self._alpha = np.asarray(gait.alpha, dtype=float).tolist()
+        self._H_nz = [[(j, h) for j, h in enumerate(row) if h != 0.0] for row in self.H.tolist()]
         self._c0, self._c1 = float(self.c[0]), float(self.c[1])
         if np.any(self.c[2:] != 0.0):
             raise ValueError("the phase variable (41) must depend on q1, q2 only")
@@ -120,6 +121,25 @@ class Biped5Outputs(Outputs):
         """``(y_d, dy_d/dτ, d²y_d/dτ²)`` at the state's τ (4,) each."""
         y, dy, ddy = self._cwf(self.tau(t, q))
         return np.array(y), np.array(dy), np.array(ddy)
+
+    def errors(self, t: float, q, qd) -> tuple[list[float], list[float]]:
+        """``(y, ẏ)`` as lists of floats: :meth:`evaluate`'s first two, in scalar Python (the envs' hot
+        path); ẏ = H q̇ − y_H'(τ) τ̇ with τ̇ = 1 for time."""
+        if self._phase:
+            tau = (self._c0 * q[0] + self._c1 * q[1] - self._p0) / self._v
+            rate = (self._c0 * qd[0] + self._c1 * qd[1]) / self._v
+        else:
+            tau, rate = float(t), 1.0
+        yd, dyd, _ = self._cwf(tau)
+        y, dy = [], []
+        for row, a, b in zip(self._H_nz, yd, dyd):
+            e, de = -a, -b * rate
+            for j, h in row:
+                e += h * q[j]
+                de += h * qd[j]
+            y.append(float(e))
+            dy.append(float(de))
+        return y, dy
 
     # ------------------------------------------------------------------ the Outputs interface
     def evaluate(self, t, q, qd):

@@ -183,3 +183,37 @@ def test_bad_arguments_are_value_errors():
     for kwargs in ({"friction": 0.0}, {"target_steps": 0}, {"target_steps": 2.5}, {"gait": "walk"}):
         with pytest.raises(ValueError):
             gym.make(ENV, **kwargs)
+
+
+def test_pybullet_impact_is_the_rigid_impact_map(make_env):
+    """IO-QP walks to one control step before the first touchdown, then zero torques: PyBullet's
+    restitution-0 contact spreads the impulse over two physics steps (≈ 5 % of it at first contact),
+    after which the velocities are the rigid plastic impact map's (biped5_impact) to 0.15 rad/s (2 ms of
+    free motion and the rolling foot between them) and the impulse is its own to 5 %."""
+    from pdqp_gym.baselines import make
+
+    from pdqp_gym.models.biped5_impact import Biped5Impact
+
+    def walk_until(env, ctrl, n=None):
+        ctrl.reset()
+        _, info = env.reset(seed=0)
+        trace = [info]
+        while (n is None and info["steps_completed"] == 0) or (n is not None and len(trace) <= n):
+            _, _, _, _, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
+            trace.append(info)
+        return trace
+
+    env = make_env(ENV, target_steps=3)
+    ctrl = make("io_qp", env)
+    k = len(walk_until(env, ctrl)) - 1  # the env step of first contact
+    before = walk_until(env, ctrl, k - 2)[-1]  # the state two control steps before it
+    _, qd_rigid = Biped5Impact().reset_map(before["q"], before["qd"])
+    _, impulse, _ = Biped5Impact().impact(before["q"], before["qd"])
+    forces = []
+    for _ in range(3):
+        _, _, _, _, info = env.step(np.zeros(4))
+        forces.append(info["contact_forces"][0])
+    assert info["steps_completed"] == 1 and info["contact_forces"][1, 1] == 0.0  # the old foot lifted
+    np.testing.assert_allclose(info["qd"], qd_rigid, atol=0.15)
+    measured = 1e-3 * np.sum(forces[1:], axis=0)  # the two contact steps of the impact [N·s]
+    np.testing.assert_allclose(measured, impulse, rtol=0.05, atol=0.01)
