@@ -32,7 +32,7 @@ import numpy as np
 import pdqp_gym  # noqa: F401  (registers the envs)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import run_block  # noqa: E402  (the block runner every env benchmark shares)
+from env_throughput import make_envs, run_block  # noqa: E402  (what every env benchmark shares)
 
 ANCHOR = "Walker2d-v5"
 WALK = "pdqp_gym/Biped5Walk-v0"
@@ -64,15 +64,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000, help="env steps per block")
     args = parser.parse_args()
 
-    rng = np.random.default_rng(0)
-    envs, actions = {}, {}
-    for env_id in ENVS:
-        env = gym.make(env_id)
-        env.reset(seed=0)
-        envs[env_id] = env
-        space = env.action_space
-        actions[env_id] = rng.uniform(space.low, space.high, size=(args.steps, *space.shape))
-        run_block(env, actions[env_id][:200])  # warm-up
+    envs, actions = make_envs(ENVS, args.steps)
     walk = recorded_walk()
     walk_env = gym.make(WALK)
     rates: dict[str, list[float]] = {name: [] for name in [*ENVS, "walk"]}

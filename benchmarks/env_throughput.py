@@ -54,6 +54,21 @@ def run_block(env: gym.Env, actions: np.ndarray) -> float:
     return len(actions) / (time.perf_counter() - start)
 
 
+def make_envs(env_ids: list[str], steps: int, seed: int = 0) -> tuple[dict, dict]:
+    """``(envs, actions)``: each env made with default wrappers and reset, a block of ``steps`` uniform
+    random actions for it, and a 200-step warm-up."""
+    rng = np.random.default_rng(seed)
+    envs, actions = {}, {}
+    for env_id in env_ids:
+        env = gym.make(env_id)
+        env.reset(seed=seed)
+        envs[env_id] = env
+        space = env.action_space
+        actions[env_id] = rng.uniform(space.low, space.high, size=(steps, *space.shape))
+        run_block(env, actions[env_id][:200])  # warm-up
+    return envs, actions
+
+
 def import_cost(repeats: int = 5) -> dict:
     runs = [
         json.loads(
@@ -77,15 +92,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=4000, help="env steps per block")
     args = parser.parse_args()
 
-    rng = np.random.default_rng(0)
-    envs, actions = {}, {}
-    for env_id in ENVS:
-        env = gym.make(env_id)
-        env.reset(seed=0)
-        envs[env_id] = env
-        space = env.action_space
-        actions[env_id] = rng.uniform(space.low, space.high, size=(args.steps, *space.shape))
-        run_block(env, actions[env_id][:200])  # warm-up
+    envs, actions = make_envs(ENVS, args.steps)
     rates: dict[str, list[float]] = {env_id: [] for env_id in ENVS}
     for _ in range(args.blocks):
         for env_id in ENVS:

@@ -1,12 +1,15 @@
 """Closed-loop runs of the honest biped envs and the independent checks of what they report.
 
-- :func:`run_step`: one episode of ``Biped5Step-v2`` with a controller, recorded;
+- :func:`rollout`: one recorded episode of a controller on a biped env;
 - :func:`contact_check`: the issue's independent check of a completed step, from the recorded states
   alone: the ground reaction from the centre-of-mass balance of the true masses (second differences of
   the true CoM), F_z ≥ 0 and |F_x| ≤ μ F_z at every sample before touchdown, and the step length
   within ±30 % of the gait's;
-- :func:`run_walk`: one episode of ``Biped5Walk-v0``, with the walking summary (steps, hip height and
-  progress, speeds, the post-impact states).
+- :func:`walk_summary`: the walking summary of one ``Biped5Walk-v0`` episode (steps, hip height and
+  progress, speeds, contact: flight and slip, the post-impact states);
+- :func:`cheat_tally`: how constant torques end on a one-step env (the review's 5⁴ grid);
+- :func:`contact_violations`: how long the contact violations of a one-step episode last, on the pinned
+  robot without contact checks.
 
 The setup of the studies (docs/biped_walk.md, "Setup") is fixed by the envs' and controllers' defaults:
 :data:`SEEDS`, :data:`SCALES`, :data:`CONTROLLERS`.
@@ -130,7 +133,8 @@ def step_summary(ep: Episode, duration: float, step_length: float, friction: flo
 
 def walk_summary(ep: Episode, hip_min: float) -> dict[str, Any]:
     """The row of one ``Biped5Walk-v0`` episode: steps, how it ended, hip height and progress per step,
-    speed, step lengths and durations, output error per step, contact violations, Poincaré errors."""
+    speed, step lengths and durations, output error per step, contact violations (env steps with the stance
+    foot in the air, and those in the first 20 ms of a step), the largest slip, Poincaré errors."""
     last = ep.infos[-1]
     hip = np.array([i["hip_position"] for i in ep.infos])
     steps = int(last["steps_completed"])
@@ -142,6 +146,7 @@ def walk_summary(ep: Episode, hip_min: float) -> dict[str, Any]:
     advance = [hip[b, 0] - hip[a, 0] for a, b in zip(starts, starts[1:])]
     lengths, durations = np.array(last["step_lengths"]), np.array(last["step_durations"])
     poincare = np.array(last["poincare_errors"])
+    flight = [i["t_step"] for i in ep.infos[1:] if i["contact_forces"][0, 1] <= 0.0]
     return {
         "controller": ep.controller, "mass_scale": ep.mass_scale, "seed": ep.seed, "end": ep.reason,
         "steps": steps, "t_end": round(ep.t_end, 3),
@@ -153,6 +158,77 @@ def walk_summary(ep: Episode, hip_min: float) -> dict[str, Any]:
         "step_duration_mean": round(float(durations.mean()), 4) if steps else math.nan,
         "step_rmse_mean": round(float(np.mean(last["step_rmse"])), 4) if steps else math.nan,
         "contact_violations": int(last["contact_violations"]),
+        "flight_steps": len(flight), "flight_steps_after_touchdown": sum(t < 0.02 for t in flight),
+        "max_slip_mm": round(1e3 * max(abs(i["slip"]) for i in ep.infos), 3),
         "poincare_error_first": round(float(poincare[0]), 4) if steps else math.nan,
         "poincare_error_last": round(float(poincare[-1]), 4) if steps else math.nan,
     }  # fmt: skip
+
+
+def cheat_tally(env_id: str, levels=(-5.0, -2.5, 0.0, 2.5, 5.0), seed: int = 0, **env_kwargs: Any) -> dict:
+    """How the episodes of every constant torque u ∈ levels⁴ [N·m] end on ``env_id``: ``{reason: count}``,
+    and the torques that "complete" the step."""
+    import itertools
+    from collections import Counter
+
+    env = gym.make(env_id, **env_kwargs)
+    ends: Counter = Counter()
+    completes = []
+    try:
+        for u in itertools.product(levels, repeat=4):
+            env.reset(seed=seed)
+            while True:
+                _, _, terminated, truncated, info = env.step(np.array(u))
+                if terminated or truncated:
+                    break
+            ends[info["termination_reason"]] += 1
+            if info["termination_reason"] == "step_complete":
+                completes.append(u)
+    finally:
+        env.close()
+    return {"ends": dict(ends.most_common()), "complete": completes}
+
+
+def contact_violations(name: str, mass_scale: float, friction: float = 0.8) -> dict[str, Any]:
+    """The one step of controller ``name`` from the walking gait's exact start on the pinned robot that does
+    not stop at a violation (``Biped5Step-v1`` with the walking gait and the walking defaults), and its
+    ground reaction by the CoM balance of the recorded states: how many physics steps break the contact
+    (F_z < 0 or |F_x| > μ F_z) and the longest run of consecutive ones [ms]."""
+    import warnings
+
+    from pdqp_gym.baselines import make
+    from pdqp_gym.baselines.defaults import BIPED5_WALK
+
+    from pdqp_gym.references import walking_gait
+
+    gait = walking_gait()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)  # v1 is out of date on purpose
+        env = gym.make("pdqp_gym/Biped5Step-v1", gait=gait, mass_scale=mass_scale)
+    try:
+        ctrl = make(name, env, **BIPED5_WALK[name])
+        ctrl.reset()
+        _, info = env.reset(options={"initial_state": np.r_[gait.q0, gait.qd0]})
+        q = [info["q"]]
+        while True:
+            _, _, terminated, truncated, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
+            q.append(info["q"])
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    model = load("biped5", mass_scale=mass_scale)
+    com = np.empty((len(q), 2))
+    for k, qk in enumerate(q):
+        pin.centerOfMass(model.pin_model, model.pin_data, np.asarray(qk, dtype=float))
+        com[k] = model.pin_data.com[0][[0, 2]]
+    mass = float(pin.computeTotalMass(model.pin_model))
+    F = mass * ((com[2:] - 2.0 * com[1:-1] + com[:-2]) / 1e-6 + np.array([0.0, GRAVITY]))[:-1]
+    bad = (F[:, 1] < 0.0) | (np.abs(F[:, 0]) > friction * F[:, 1])
+    longest = run = 0
+    for b in bad:
+        run = run + 1 if b else 0
+        longest = max(longest, run)
+    return {"controller": name, "mass_scale": mass_scale, "end_v1": info["termination_reason"],
+            "samples": int(len(F)), "violating": int(bad.sum()), "longest_run_ms": longest,
+            "min_fz": round(float(F[:, 1].min()), 2)}  # fmt: skip

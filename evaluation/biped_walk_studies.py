@@ -3,7 +3,9 @@
 ``python -m pdqp_gym.evaluation.biped_walk_studies --out DIR`` prints the tables and writes
 ``DIR/biped_v2_summary.csv`` (one row per one-step episode, with the independent contact check on every
 success), ``DIR/biped_v2_exact_start.csv`` (from the gait's exact start, no noise) and
-``DIR/biped_walk_summary.csv`` (one row per walk). ``--only step`` or ``--only walk`` runs one part.
+``DIR/biped_v2_violations.csv`` (how long the contact violations last when nothing stops them),
+``DIR/biped_walk_summary.csv`` (one row per walk), and prints how the 625 constant torques of the review
+end on Biped5Step-v1 and -v2. ``--only step``, ``walk`` or ``cheats`` runs one part.
 The setup is docs/biped_walk.md's ("Setup", fixed before looking).
 """
 
@@ -21,6 +23,8 @@ from pdqp_gym.evaluation.biped_walk import (
     SEEDS,
     STEP_ENV,
     WALK_ENV,
+    cheat_tally,
+    contact_violations,
     rollout,
     step_summary,
     walk_summary,
@@ -76,8 +80,13 @@ def tally(rows: list[dict], key: str) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="honest biped studies (docs/biped_walk.md)")
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--only", choices=("step", "walk"), default=None)
+    parser.add_argument("--only", choices=("step", "walk", "cheats"), default=None)
     args = parser.parse_args(argv)
+    if args.only in (None, "cheats"):
+        for env_id, kwargs in (("pdqp_gym/Biped5Step-v1", {}), (STEP_ENV, {}), (STEP_ENV, {"friction": 1e9})):
+            tally_ = cheat_tally(env_id, **kwargs)
+            print(f"\nconstant torques on {env_id} {kwargs or ''}: {tally_['ends']}; "
+                  f"'step_complete' for {len(tally_['complete'])}: {tally_['complete'][:6]} ...")  # fmt: skip
     if args.only in (None, "step"):
         rows = step_study()
         show("biped_v2_summary", rows)
@@ -86,6 +95,9 @@ def main(argv: list[str] | None = None) -> int:
         exact = exact_start_study()
         show("biped_v2_exact_start", exact)
         write(exact, args.out / "biped_v2_exact_start.csv")
+        spikes = [contact_violations(n, s) for s in SCALES for n in CONTROLLERS]
+        show("biped_v2_violations (pinned, no contact checks, exact start)", spikes)
+        write(spikes, args.out / "biped_v2_violations.csv")
     if args.only in (None, "walk"):
         rows = walk_study()
         show("biped_walk_summary", rows)

@@ -338,6 +338,7 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         if fw[1] > 0.0:
             if x_sw - x_st >= MIN_STEP_FRACTION * self._ell:
                 self._touchdown(x_sw - x_st, t_step, q_prev, qd_prev)
+                self._forces = self._forces[::-1]  # relabelled: the foot that landed is the stance foot
                 return False
             if t_step > GRACE_FRACTION * self._T:
                 self._reason = "scuff"
