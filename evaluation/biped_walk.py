@@ -167,13 +167,14 @@ def walk_summary(ep: Episode, hip_min: float) -> dict[str, Any]:
 
 def cheat_tally(env_id: str, levels=(-5.0, -2.5, 0.0, 2.5, 5.0), seed: int = 0, **env_kwargs: Any) -> dict:
     """How the episodes of every constant torque u ∈ levels⁴ [N·m] end on ``env_id``: ``{reason: count}``,
-    and the torques that "complete" the step."""
+    the torques that "complete" the step, and the most steps any of them completed."""
     import itertools
     from collections import Counter
 
     env = gym.make(env_id, **env_kwargs)
     ends: Counter = Counter()
     completes = []
+    most = 0
     try:
         for u in itertools.product(levels, repeat=4):
             env.reset(seed=seed)
@@ -182,11 +183,12 @@ def cheat_tally(env_id: str, levels=(-5.0, -2.5, 0.0, 2.5, 5.0), seed: int = 0, 
                 if terminated or truncated:
                     break
             ends[info["termination_reason"]] += 1
+            most = max(most, int(info.get("steps_completed", info["termination_reason"] == "step_complete")))
             if info["termination_reason"] == "step_complete":
                 completes.append(u)
     finally:
         env.close()
-    return {"ends": dict(ends.most_common()), "complete": completes}
+    return {"ends": dict(ends.most_common()), "complete": completes, "most_steps": most}
 
 
 def contact_violations(name: str, mass_scale: float, friction: float = 0.8) -> dict[str, Any]:

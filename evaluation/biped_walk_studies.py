@@ -83,10 +83,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", choices=("step", "walk", "cheats"), default=None)
     args = parser.parse_args(argv)
     if args.only in (None, "cheats"):
-        for env_id, kwargs in (("pdqp_gym/Biped5Step-v1", {}), (STEP_ENV, {}), (STEP_ENV, {"friction": 1e9})):
+        runs = (("pdqp_gym/Biped5Step-v1", {}), (STEP_ENV, {}), (STEP_ENV, {"friction": 1e9}), (WALK_ENV, {}))
+        for env_id, kwargs in runs:
             tally_ = cheat_tally(env_id, **kwargs)
-            print(f"\nconstant torques on {env_id} {kwargs or ''}: {tally_['ends']}; "
-                  f"'step_complete' for {len(tally_['complete'])}: {tally_['complete'][:6]} ...")  # fmt: skip
+            print(f"\nconstant torques on {env_id} {kwargs or ''}: {tally_['ends']}; most steps completed "
+                  f"{tally_['most_steps']}; 'step_complete' for {len(tally_['complete'])}: "
+                  f"{tally_['complete'][:6]} ...")  # fmt: skip
     if args.only in (None, "step"):
         rows = step_study()
         show("biped_v2_summary", rows)

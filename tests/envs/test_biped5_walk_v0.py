@@ -217,3 +217,42 @@ def test_pybullet_impact_is_the_rigid_impact_map(make_env):
     np.testing.assert_allclose(info["qd"], qd_rigid, atol=0.15)
     measured = 1e-3 * np.sum(forces[1:], axis=0)  # the two contact steps of the impact [N·s]
     np.testing.assert_allclose(measured, impulse, rtol=0.05, atol=0.01)
+
+
+def test_no_constant_torque_walks(make_env):
+    """The 3⁴ grid of constant torques (the full 5⁴ grid: `biped_walk_studies --only cheats`): none
+    completes a single step; they slide, scuff or fall within a fraction of a second."""
+    import itertools
+
+    env = make_env(ENV)
+    for u in itertools.product([-5.0, 0.0, 5.0], repeat=4):
+        env.reset(seed=0)
+        while True:
+            _, _, terminated, truncated, info = env.step(np.array(u))
+            if terminated or truncated:
+                break
+        assert info["steps_completed"] == 0 and info["termination_reason"] in ("slip", "scuff", "fell"), u
+
+
+def test_the_slip_measure_excludes_rolling(make_env):
+    """Over one step of IO-QP PyBullet's contact point moves with the foot's rolling, −r Δq1 (≈ 0.9 mm),
+    and the env's slip measure, which subtracts it, stays below 0.05 mm."""
+    from pdqp_gym.baselines import make
+
+    env = make_env(ENV, target_steps=2)
+    base = env.unwrapped
+    ctrl = make("io_qp", env)
+    ctrl.reset()
+    _, info = env.reset(seed=0)
+    points = []
+    while True:
+        _, _, terminated, truncated, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
+        foot = walk.LEGS[base._stance][1]
+        contact = p.getContactPoints(bodyA=base._body, bodyB=base._ground, linkIndexA=foot, physicsClientId=base._cid)
+        if info["steps_completed"] == 1 and contact:
+            points.append((contact[0][6][0], info["q"][0], info["slip"]))
+        if terminated or truncated:
+            break
+    (x0, q10, _), (x1, q11, slip) = points[0], points[-2]
+    assert x1 - x0 == pytest.approx(-walk.FOOT_RADIUS * (q11 - q10), abs=5e-5) and x1 - x0 > 8e-4
+    assert abs(slip) < 5e-5
