@@ -248,7 +248,9 @@ def test_the_slip_measure_excludes_rolling(make_env):
     while True:
         _, _, terminated, truncated, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
         foot = walk.LEGS[base._stance][1]
-        contact = p.getContactPoints(bodyA=base._body, bodyB=base._ground, linkIndexA=foot, physicsClientId=base._cid)
+        contact = p.getContactPoints(
+            bodyA=base._body, bodyB=base._ground, linkIndexA=foot, physicsClientId=base._cid
+        )
         if info["steps_completed"] == 1 and contact:
             points.append((contact[0][6][0], info["q"][0], info["slip"]))
         if terminated or truncated:
