@@ -39,7 +39,7 @@ TRACKS_RMS, FAILS_RMS, TRACKS_TOUCHDOWN = 0.05, 0.1, 0.1
 
 
 @dataclass
-class Episode:
+class BipedRollout:
     """One recorded episode (arrays indexed by env step, the reset state first)."""
 
     controller: str
@@ -54,7 +54,7 @@ class Episode:
 
 
 def rollout(env_id: str, name: str, mass_scale: float, seed: int | None, options: dict | None = None,
-            keep_infos: bool = True, **env_kwargs: Any) -> Episode:  # fmt: skip
+            keep_infos: bool = True, **env_kwargs: Any) -> BipedRollout:  # fmt: skip
     """Controller ``name`` (``pdqp_gym.baselines.make`` defaults) on ``env_id`` until the episode ends."""
     from pdqp_gym.baselines import make
 
@@ -72,7 +72,7 @@ def rollout(env_id: str, name: str, mass_scale: float, seed: int | None, options
     finally:
         env.close()
     arrays = [np.array([i[key] for i in infos]) for key in ("q", "qd", "error")]
-    return Episode(name, mass_scale, seed, info["termination_reason"], float(info["t"]), *arrays,
+    return BipedRollout(name, mass_scale, seed, info["termination_reason"], float(info["t"]), *arrays,
                    infos if keep_infos else [info])  # fmt: skip
 
 
@@ -101,7 +101,9 @@ def contact_check(q: np.ndarray, mass_scale: float, friction: float, step_length
             "step_length_ok": length_ok}  # fmt: skip
 
 
-def step_summary(ep: Episode, duration: float, step_length: float, friction: float = 0.8) -> dict[str, Any]:
+def step_summary(
+    ep: BipedRollout, duration: float, step_length: float, friction: float = 0.8
+) -> dict[str, Any]:
     """The row of one ``Biped5Step-v2`` episode: how it ended, its errors and contact, the Fig. 3 verdict,
     and on a success the independent :func:`contact_check`."""
     last = ep.infos[-1]
@@ -131,7 +133,7 @@ def step_summary(ep: Episode, duration: float, step_length: float, friction: flo
     return row
 
 
-def walk_summary(ep: Episode, hip_min: float) -> dict[str, Any]:
+def walk_summary(ep: BipedRollout, hip_min: float) -> dict[str, Any]:
     """The row of one ``Biped5Walk-v0`` episode: steps, how it ended, hip height and progress per step,
     speed, step lengths and durations, output error per step, contact violations (env steps with the stance
     foot in the air, and those in the first 20 ms of a step), the largest slip, Poincaré errors."""

@@ -1,7 +1,8 @@
 """Biped5Step-v2: contact that cannot pull, a touchdown that means a step, cheats rejected.
 
 The independent checks here do not use the env's own ground reaction: they recompute the centre-of-mass
-balance from PyBullet's link positions (second differences) or from the recorded states.
+balance from PyBullet's link positions (second differences) or from the recorded states
+(``pdqp_gym.evaluation.biped_walk.contact_check``).
 """
 
 from __future__ import annotations
@@ -35,27 +36,6 @@ def run(env, action=None, controller=None, seed=0, options=None, record=False):
             trace.append(info)
         if terminated or truncated:
             return (info, trace) if record else info
-
-
-def independent_contact_check(trace, mass_scale, friction, ell, dt=1e-3):
-    """The issue's check from the recorded states alone: F = M (p̈_com − g) by second differences of the
-    true CoM, F_z ≥ 0 and |F_x| ≤ μ F_z at every sample before touchdown; the step length within ±30 %."""
-    model = load("biped5", mass_scale=mass_scale)
-    import pinocchio as pin
-
-    com = []
-    for info in trace:
-        pin.centerOfMass(model.pin_model, model.pin_data, np.asarray(info["q"]))
-        com.append(model.pin_data.com[0][[0, 2]].copy())
-    com = np.array(com)
-    mass = float(pin.computeTotalMass(model.pin_model))
-    acc = (com[2:] - 2 * com[1:-1] + com[:-2]) / dt**2
-    F = mass * (acc + np.array([0.0, 9.81]))
-    F = F[:-1]  # the last sample straddles the touchdown
-    step = trace[-1]["touchdown"]["step_length"]
-    return bool(np.all(F[:, 1] >= -1e-6) and np.all(np.abs(F[:, 0]) <= friction * F[:, 1] + 1e-6)) and (
-        0.7 * ell <= step <= 1.3 * ell
-    ), F
 
 
 def test_defaults_are_the_walking_gait_clamped_friction_and_task_facts(make_env):
@@ -149,8 +129,10 @@ def test_model_based_pd_qp_completes_the_nominal_step(make_env):
         and abs(td["impulse"][0]) <= 0.8 * td["impulse"][1]
         and td["liftoff_velocity"][1] > 0
     )
-    ok, F = independent_contact_check(trace, 1.0, 0.8, gait.step_length)
-    assert ok and F[:, 1].min() > 5.0
+    from pdqp_gym.evaluation.biped_walk import contact_check
+
+    check = contact_check(np.array([i["q"] for i in trace]), 1.0, 0.8, td["step_length"], gait.step_length)
+    assert check["passed"] and check["min_fz"] > 5.0
 
 
 @pytest.mark.parametrize("action", FLINGS)
