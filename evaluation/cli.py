@@ -22,9 +22,13 @@ from pathlib import Path
 from pdqp_gym.evaluation.errors import EvalError, SpecError, unknown
 
 SHAPING = ("controllers", "envs", "mass_scales", "seeds", "horizon")
+RUN_OPTIONS = ("out", "workers", "backend", "ray_address", "episode_timeout")
+"""Keys of a sweep file that say how to run it, not what (flags of the same name override them)."""
 
 
 def parser() -> argparse.ArgumentParser:
+    from pdqp_gym.evaluation.backends import DEFAULT_EPISODE_TIMEOUT
+
     p = argparse.ArgumentParser(
         prog="pdqp-eval",
         description=__doc__.split("\n\n")[0],
@@ -45,6 +49,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, metavar="N", help="parallel episodes (default: all cores)")
     p.add_argument("--backend", help="local (default) or ray")
     p.add_argument("--ray-address", metavar="ADDR", help="Ray cluster address (default: start a local Ray)")
+    p.add_argument(
+        "--episode-timeout",
+        type=float,
+        metavar="S",
+        help="seconds an episode may run before it is stopped and recorded with status 'timeout' "
+        f"(default: {DEFAULT_EPISODE_TIMEOUT:g}; 0: no limit)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-report", action="store_true", help="record episodes only; no leaderboard or figures")
     p.add_argument(
@@ -58,7 +69,8 @@ def parser() -> argparse.ArgumentParser:
 
 
 def build(args: argparse.Namespace) -> tuple:
-    """``(sweep, out, workers, backend, ray_address)`` from the flags, a sweep file and a preset."""
+    """``(sweep, out, workers, backend, ray_address, episode_timeout)`` from the flags, a sweep file and a
+    preset."""
     from pdqp_gym.evaluation.presets import preset
     from pdqp_gym.evaluation.spec import (
         ENV_KWARGS_ALL,
@@ -73,7 +85,7 @@ def build(args: argparse.Namespace) -> tuple:
     base = preset(args.preset or data.get("preset", "quick"))
     shaped = any(getattr(args, k) is not None for k in SHAPING)
     sweep = Sweep.from_dict(
-        {k: v for k, v in data.items() if k not in ("out", "workers", "backend", "ray_address", "preset")},
+        {k: v for k, v in data.items() if k not in (*RUN_OPTIONS, "preset")},
         base,
     )
     if args.controllers is not None:
@@ -101,12 +113,16 @@ def build(args: argparse.Namespace) -> tuple:
     if backend not in BACKENDS:
         raise unknown("backend", backend, list(BACKENDS))
     out = args.out or data.get("out")
+    from pdqp_gym.evaluation.backends import DEFAULT_EPISODE_TIMEOUT, check_timeout
+
+    timeout = args.episode_timeout if args.episode_timeout is not None else data.get("episode_timeout")
     return (
         sweep,
         out,
         args.workers or data.get("workers"),
         backend,
         args.ray_address or data.get("ray_address"),
+        check_timeout(DEFAULT_EPISODE_TIMEOUT if timeout is None else timeout),
     )
 
 
@@ -181,14 +197,22 @@ def summary(result, console=None) -> None:
     console.print("written:", soft_wrap=True)
     for path in result.paths:
         console.print(f"  {path}", soft_wrap=True, highlight=False)
+    board = result.out_dir / "leaderboard.md"
     console.print(
-        f"Results are in [bold]{result.out_dir}[/bold]; leaderboard: "
-        f"[bold]{result.out_dir / 'leaderboard.md'}[/bold]",
+        f"Results are in [bold]{result.out_dir}[/bold]; "
+        + (
+            f"leaderboard: [bold]{board}[/bold]"
+            if board in result.paths
+            else f"no leaderboard written (make it with: pdqp-eval --out {result.out_dir} --report)"
+        ),
         soft_wrap=True,
+        highlight=False,
     )
 
 
 def main(argv: list[str] | None = None) -> int:
+    from pdqp_gym.evaluation.interrupts import SweepInterrupted
+
     args = parser().parse_args(argv)
     from pdqp_gym.evaluation.backends import quiet_pybullet
 
@@ -218,7 +242,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"(rmse {new['rmse']!r}, {new['termination_reason']})"
             )
             return 0
-        sweep, out, workers, backend, address = build(args)
+        sweep, out, workers, backend, address, timeout = build(args)
         from pdqp_gym.evaluation.runner import DEFAULT_ROOT, run_sweep
 
         out_dir = Path(out) if out else DEFAULT_ROOT / sweep.name
@@ -233,15 +257,19 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             report=not args.no_report,
             command=["pdqp-eval", *(sys.argv[1:] if argv is None else argv)],
+            episode_timeout=timeout,
         )
         summary(result)
         return 1 if result.failed and result.failed == len(result.episodes) else 0
     except EvalError as exc:
         print(f"pdqp-eval: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except SweepInterrupted as exc:
+        print(f"\npdqp-eval: {exc}", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print(
-            "pdqp-eval: interrupted; finished episodes are saved, rerun the same command to resume",
+            "\npdqp-eval: interrupted; finished episodes are saved, rerun the same command to resume",
             file=sys.stderr,
         )
         return 130

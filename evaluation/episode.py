@@ -6,7 +6,9 @@ the end, so an episode's outcome depends on its :class:`~pdqp_gym.evaluation.spe
 alone — not on the worker, the backend or what ran before it.
 
 A controller or env that raises ends the episode as failed (``status="error"``, the reason in
-``error_message``); :func:`run_episode` itself never raises for that, so a sweep goes on.
+``error_message``); :func:`run_episode` itself never raises for that, so a sweep goes on. An
+episode that leaves no trace (it timed out, or its worker died: ``pdqp_gym.evaluation.backends``)
+gets its row from :func:`unfinished` and its configuration from :func:`spec_config`.
 """
 
 from __future__ import annotations
@@ -78,16 +80,52 @@ def env_config(env: gym.Env, kwargs: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def spec_config(episode: Episode, **extra: Any) -> dict[str, Any]:
+    """The part of an ``episodes.jsonl`` record that the spec alone gives (enough for ``--rerun``)."""
+    return {"schema": SCHEMA_VERSION, "episode_id": episode.episode_id, "episode": episode.to_dict(), **extra}
+
+
+def _spec_columns(episode: Episode) -> dict[str, Any]:
+    """The columns of a row that the spec gives."""
+    return {
+        "episode_id": episode.episode_id,
+        "controller": episode.controller,
+        "gains": episode.gains,
+        "env": episode.env,
+        "mass_scale": episode.mass_scale,
+        "seed": episode.seed,
+    }
+
+
+def unfinished(
+    episode: Episode, status: str, message: str, wall_s: float
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(row, config)`` of an episode that produced no trace: ``status`` is ``"error"``, ``"timeout"``
+    or ``"worker_died"`` (``metrics.STATUSES``); never a success, no metric."""
+    empty = np.zeros(0)
+    metrics = summarize(robot="", errors=np.zeros((0, 1)), limit_hit=np.zeros((0, 1), dtype=bool),
+                        delta=empty, qp=empty, solve_us=empty, ctrl_us=empty, fallbacks=0,
+                        termination_reason=status, t_final=0.0, failed=True)  # fmt: skip
+    row = {
+        **_spec_columns(episode),
+        "status": status,
+        **metrics,
+        "termination_reason": status,
+        "wall_s": float(wall_s),
+        "error_message": message,
+    }
+    return row, spec_config(episode, status=status, versions=versions())
+
+
 def run_episode(episode: Episode) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(row, config)``: the episode's ``results.csv`` row and its full configuration."""
     start = _clock()
-    config: dict[str, Any] = {
-        "schema": SCHEMA_VERSION,
-        "episode_id": episode.episode_id,
-        "episode": episode.to_dict(),
-    }
+    config = spec_config(episode)
     kwargs = {**episode.env_kwargs, "mass_scale": episode.mass_scale}
-    env = gym.make(episode.env, disable_env_checker=True, **kwargs)
+    try:
+        env = gym.make(episode.env, disable_env_checker=True, **kwargs)
+    except Exception as exc:  # the preflight built it; a worker's environment can still differ
+        return unfinished(episode, "error", _one_line(exc), _clock() - start)
     try:
         config["env"] = env_config(env, kwargs)
         robot = env.unwrapped.robot
@@ -97,12 +135,7 @@ def run_episode(episode: Episode) -> tuple[dict[str, Any], dict[str, Any]]:
     config["versions"] = versions()
     errors, hits, delta, qp, solve_us, ctrl_us, fallbacks, reason, t_final = trace
     row = {
-        "episode_id": episode.episode_id,
-        "controller": episode.controller,
-        "gains": episode.gains,
-        "env": episode.env,
-        "mass_scale": episode.mass_scale,
-        "seed": episode.seed,
+        **_spec_columns(episode),
         "status": "ok" if error is None else "error",
         **summarize(
             robot=robot,

@@ -9,7 +9,9 @@ Aggregation of the episodes of one (env, controller [gain set], mass scale) — 
   ``rmse_worst`` is the largest RMSE over the seeds (the worst case);
 - ``limit_hit_fraction``: mean over the episodes that ran; ``delta_max``: max; ``delta_steps``: mean;
 - ``qp_us_median``: median of the episodes' medians; ``qp_us_p99``: max of the episodes' p99 [µs];
-- ``solver_fallbacks`` and ``errors``: totals.
+- ``solver_fallbacks`` and ``errors``: totals; ``errors`` counts every episode that did not run to
+  its end (status ``error``, ``timeout`` or ``worker_died``), and ``timeouts`` and ``workers_died``
+  count the last two. None of them is a success, and none enters the error metrics.
 
 **Ranking** (the primary metric first): success rate, higher first; then mean RMSE, lower
 first; then the name. A controller that falls early has a small RMSE over the few steps it
@@ -59,6 +61,8 @@ def _group_stats(g: pd.DataFrame) -> dict:
     out: dict = {
         "episodes": len(g),
         "errors": int((g["status"] != "ok").sum()),
+        "timeouts": int((g["status"] == "timeout").sum()),
+        "workers_died": int((g["status"] == "worker_died").sum()),
         "successes": int(g["success"].sum()),
         "success_rate": float(g["success"].mean()),
     }
@@ -234,7 +238,29 @@ def markdown(
                 ],
                 rows,
             ) + [""]
-    return "\n".join(lines)
+    return "\n".join(lines + _unfinished(results))
+
+
+UNFINISHED_SHOWN = 50
+"""Episodes listed under "Episodes that did not finish" (the rest: ``results.csv``)."""
+
+
+def _unfinished(results: pd.DataFrame) -> list[str]:
+    """The Markdown section that lists the episodes that did not run to their end, and why."""
+    bad = results[results["status"] != "ok"]
+    if bad.empty:
+        return []
+    rows = [
+        [short_env(r["env"]), f"`{e}`", f"{r['mass_scale']:g}", str(r["seed"]), r["status"],
+         " ".join(str(r["error_message"]).split())[:160].replace("|", "\\|")]
+        for e, (_, r) in zip(entries(bad), bad.head(UNFINISHED_SHOWN).iterrows())
+    ]  # fmt: skip
+    more = len(bad) - len(rows)
+    lines = ["## Episodes that did not finish", ""]
+    lines += _table(["env", "controller", "mass scale", "seed", "status", "why"], rows) + [""]
+    if more:
+        lines += [f"… and {more} more (`status` ≠ `ok` in results.csv).", ""]
+    return lines
 
 
 def _ranges(values: list[int]) -> str:

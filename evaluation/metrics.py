@@ -14,8 +14,9 @@ column                      definition
 ``success``                 the episode ended the way the task counts as done: cart-pole envs reach the
                             horizon without termination (``termination_reason == "time_limit"``), the
                             biped completes its step (``"step_complete"``); see :data:`SUCCESS_REASONS`
-``termination_reason``      the env's ``info["termination_reason"]`` at the last step, or ``"error"``
-                            when the controller or env raised (``error_message`` says what)
+``status``                  ``ok``, ``error``, ``timeout`` or ``worker_died`` (:data:`STATUSES`)
+``termination_reason``      the env's ``info["termination_reason"]`` at the last step, or the status
+                            when the episode did not end normally (``error``, ``timeout``, ``worker_died``)
 ``steps``                   N, env steps taken (controller calls; the physics rate at ``frame_skip=1``)
 ``t_final``                 ``info["t"]`` at the last step [s]
 ``limit_hit_fraction``      fraction of the N steps with at least one joint at its torque limit
@@ -32,7 +33,8 @@ column                      definition
 ==========================  ===========================================================================
 
 Every column except the timing ones (:data:`TIMING_COLUMNS`) is a deterministic function of
-the episode's spec: identical across runs, worker counts and backends.
+the episode's spec: identical across runs, worker counts and backends. (Whether an episode times
+out depends on the machine's speed, so a ``timeout`` row is the exception.)
 """
 
 from __future__ import annotations
@@ -47,6 +49,14 @@ SCHEMA_VERSION = 1
 
 DELTA_TOL = 1e-8
 """δ above this counts in ``delta_steps`` (the exact solvers return δ = 0 exactly when the CLF row holds)."""
+
+STATUSES: dict[str, str] = {
+    "ok": "the episode ran until the env terminated or truncated it",
+    "error": "the controller or env raised (``error_message`` says what)",
+    "timeout": "no result within the episode timeout (``pdqp-eval --episode-timeout``); it was stopped",
+    "worker_died": "the process running it died (a crash in native code, the OOM killer, a kill), twice",
+}
+"""Values of the ``status`` column. Only ``"ok"`` episodes enter the error metrics; no other is a success."""
 
 SUCCESS_REASONS: dict[str, tuple[str, ...]] = {
     "cartpole": ("time_limit",),

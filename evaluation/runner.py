@@ -5,9 +5,12 @@
 1. expand the sweep into episodes (``Sweep.plan``) and build each env and controller once, so
    that a bad name or parameter stops the sweep before anything runs (one-line ``SpecError``);
 2. open the results folder (``ResultsStore``: checks its version, repairs a torn last line,
-   locks it) and skip the episodes already recorded;
+   locks it), rebuild the configuration line of a recorded episode whose line was torn, and skip
+   the episodes already recorded;
 3. run the rest on the chosen backend with a progress bar, appending each episode's row and
-   configuration the moment it finishes (a crash loses at most the episodes still running);
+   configuration the moment it finishes (a crash loses at most the episodes still running; an
+   episode past ``episode_timeout`` is recorded as ``"timeout"``). Ctrl-C and SIGTERM stop the
+   workers after the current write and raise ``SweepInterrupted`` (``interrupts``);
 4. from the sweep's rows, in plan order (so the arithmetic never depends on completion order),
    write ``leaderboard.md``/``.csv``, the PNG figures and, if asked, the paper's figures.
 """
@@ -16,17 +19,27 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
+from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 from pdqp_gym.evaluation import backends, controllers, leaderboard, plots
-from pdqp_gym.evaluation.errors import SpecError, unknown
+from pdqp_gym.evaluation.errors import ResultsFileError, SpecError, unknown
+from pdqp_gym.evaluation.interrupts import SweepInterrupted, signal_name, stop_on_signals
 from pdqp_gym.evaluation.metrics import DETERMINISTIC_COLUMNS
 from pdqp_gym.evaluation.presets import preset
 from pdqp_gym.evaluation.spec import Episode, Sweep, short_env
-from pdqp_gym.evaluation.storage import CONFIGS, ResultsStore, load_results, nan_equal, read_configs
+from pdqp_gym.evaluation.storage import (
+    CONFIGS,
+    ResultsStore,
+    TornLineWarning,
+    load_results,
+    nan_equal,
+    read_configs,
+)
 
 DEFAULT_ROOT = Path("pdqp-results")
 """Default output folder: ``pdqp-results/<sweep name>`` in the current directory."""
@@ -103,6 +116,7 @@ def run_sweep(
     progress: bool = True,
     report: bool = True,
     command: list[str] | None = None,
+    episode_timeout: float | None = backends.DEFAULT_EPISODE_TIMEOUT,
 ) -> SweepResult:
     """Run ``sweep`` (a :class:`Sweep` or a preset name) into ``out_dir``, resuming what is there.
 
@@ -115,6 +129,12 @@ def run_sweep(
         progress: show a progress bar with ETA (stderr).
         report: write the leaderboard and figures at the end.
         command: the command line, recorded in ``sweep.json``.
+        episode_timeout: seconds an episode may run before it is stopped and recorded with status
+            ``"timeout"`` (None or 0: no limit; ``backends`` says how each backend stops it).
+
+    Raises:
+        SweepInterrupted: on Ctrl-C or SIGTERM, once the workers are stopped (every finished
+            episode is recorded).
     """
     start = time.perf_counter()
     sweep = preset(sweep) if isinstance(sweep, str) else sweep
@@ -124,10 +144,12 @@ def run_sweep(
         raise unknown("backend", backend, list(backends.BACKENDS))
     if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
         raise SpecError(f"workers must be >= 1, got {workers!r}")
+    episode_timeout = backends.check_timeout(episode_timeout)
     backends.quiet_pybullet()
     preflight(episodes)
     result = SweepResult(out_dir=out, episodes=episodes, notes=notes)
-    with ResultsStore(out).open(sweep.to_dict(), command) as store:
+    with stop_on_signals() as signals, ResultsStore(out).open(sweep.to_dict(), command) as store:
+        _rebuild_configs(store, episodes)
         todo = [ep for ep in episodes if ep.episode_id not in store.rows]
         result.skipped = len(episodes) - len(todo)
         from tqdm.auto import tqdm
@@ -143,21 +165,26 @@ def run_sweep(
             smoothing=0.1,
         )
         failed_now = 0
+        interrupted = None
         try:
-            for ep, row, config in backends.run(todo, backend, workers, ray_address):
-                store.append(row, config)
-                result.ran += 1
-                if row["status"] != "ok":
-                    failed_now += 1
-                    bar.write(
-                        f"episode failed: {ep.entry} on {short_env(ep.env)} ×{ep.mass_scale:g} seed "
-                        f"{ep.seed}: {row['error_message']}"
+            with closing(backends.run(todo, backend, workers, ray_address, episode_timeout)) as finished:
+                for ep, row, config in finished:
+                    with signals.critical():
+                        store.append(row, config)
+                    result.ran += 1
+                    if row["status"] != "ok":
+                        failed_now += 1
+                        bar.write(
+                            f"episode {row['status']}: {ep.entry} on {short_env(ep.env)} ×{ep.mass_scale:g} "
+                            f"seed {ep.seed}: {row['error_message']}"
+                        )
+                    bar.set_postfix_str(
+                        f"{short_env(ep.env)} {ep.entry}" + (f", {failed_now} failed" if failed_now else ""),
+                        refresh=False,
                     )
-                bar.set_postfix_str(
-                    f"{short_env(ep.env)} {ep.entry}" + (f", {failed_now} failed" if failed_now else ""),
-                    refresh=False,
-                )
-                bar.update(1)
+                    bar.update(1)
+        except KeyboardInterrupt as exc:  # the workers are stopped (closing) and every row is written
+            interrupted = signal_name(exc)
         finally:
             bar.close()
         store.finish(
@@ -165,8 +192,13 @@ def run_sweep(
             failed_now=failed_now,
             backend=backend,
             workers=workers or backends.default_workers(),
+            episode_timeout=episode_timeout,
             episodes_wall_s=round(time.perf_counter() - start, 3),
+            **({"interrupted": interrupted} if interrupted else {}),
         )
+        if interrupted:
+            recorded = sum(ep.episode_id in store.rows for ep in episodes)
+            raise SweepInterrupted(interrupted, recorded, len(episodes), out)
     result.paths = [out / "results.csv", out / CONFIGS]
     result.results = load_results(out, [ep.episode_id for ep in episodes])
     result.failed = int((result.results["status"] != "ok").sum())
@@ -192,6 +224,32 @@ def run_sweep(
             result.paths += [p for paths in made.values() for p in paths]
     result.wall_s = time.perf_counter() - start
     return result
+
+
+def _rebuild_configs(store: ResultsStore, episodes: list[Episode]) -> None:
+    """Write the configuration line of each recorded episode of the sweep whose line was torn."""
+    from pdqp_gym.evaluation.episode import spec_config, versions
+
+    missing = store.unconfigured()
+    if not missing:
+        return
+    for ep in episodes:
+        if ep.episode_id in missing:
+            store.append_config(
+                spec_config(
+                    ep, rebuilt="from the sweep's spec (the recorded line was torn)", versions=versions()
+                )
+            )
+            missing.discard(ep.episode_id)
+    if missing:
+        n = len(missing)
+        warnings.warn(
+            f"{store.out_dir}: {n} recorded episode{' has' if n == 1 else 's have'} no configuration (a torn "
+            f"line of {CONFIGS}) and {'is' if n == 1 else 'are'} not in this sweep; rerunning the sweep that "
+            "ran them into this folder rebuilds it",
+            TornLineWarning,
+            stacklevel=3,
+        )
 
 
 def report(out_dir: str | Path, title: str | None = None) -> SweepResult:
@@ -223,8 +281,14 @@ def rerun(out_dir: str | Path, episode_id: str) -> tuple[dict[str, Any], dict[st
     out = Path(out_dir)
     configs = read_configs(out / CONFIGS)
     rows = read_results(out / "results.csv")
-    if episode_id not in configs or episode_id not in rows:
+    if episode_id not in rows:
         raise SpecError(f"episode {episode_id!r} is not recorded in {out}")
+    if episode_id not in configs:
+        raise ResultsFileError(
+            out / CONFIGS,
+            f"episode {episode_id} has a row but its configuration line was lost (a torn line); rerun the "
+            "sweep that ran it into this folder to rebuild it",
+        )
     episode = Episode.from_dict(configs[episode_id]["episode"])
     if episode.episode_id != episode_id:
         raise SpecError(f"episode {episode_id!r}: its recorded spec hashes to {episode.episode_id} (edited?)")

@@ -224,8 +224,9 @@ SWEEP_KEYS = (
     "workers",
     "backend",
     "ray_address",
+    "episode_timeout",
 )
-"""Keys a sweep file may set (``preset`` names the base sweep; the last four are run options)."""
+"""Keys a sweep file may set (``preset`` names the base sweep; the last five are run options)."""
 
 
 @dataclass

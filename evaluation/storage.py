@@ -14,12 +14,20 @@ Layout of ``OUT/``:
 
 Recovery rules, applied when a folder is opened:
 
-- a torn **last** line (no final newline, or a bad checksum on the last line) is the trace of
-  an interrupted write: it is cut from the file and its bytes are appended to
-  ``results.csv.torn`` (nothing is discarded), with a warning; its episode will run again;
+- a **bad line** of ``results.csv`` is one without a final newline, with a bad checksum, or with
+  an ``episode_id`` that an earlier line already has (every episode has one row);
+- a bad **last** line is the trace of an interrupted write: it is cut from the file and its
+  bytes are appended to ``results.csv.torn`` (nothing is discarded), with a warning; its episode
+  runs again (a repeated one: its first row stands);
+- a torn last line of ``episodes.jsonl`` is cut the same way (into ``episodes.jsonl.torn``); an
+  episode whose row is recorded gets its configuration line rebuilt from the sweep's spec
+  (``"rebuilt"`` in the record), one without a row runs again;
 - a bad line anywhere else, a header that differs from this version's columns, or a
   ``sweep.json`` of another format, schema or pdqp-gym version raises ``ResultsFileError``
   and the folder is not touched.
+
+Reading without writing (:func:`load_results`) applies the same rules but repairs nothing: a bad
+last line is ignored with a warning.
 """
 
 from __future__ import annotations
@@ -29,7 +37,6 @@ import io
 import json
 import math
 import os
-import tempfile
 import time
 import warnings
 import zlib
@@ -41,6 +48,7 @@ from pdqp_gym.evaluation.errors import ResultsFileError
 from pdqp_gym.evaluation.metrics import COLUMNS, SCHEMA_VERSION
 
 import pdqp_gym
+from pdqp_gym._atomic import write_text
 
 FORMAT = "pdqp-eval results"
 RESULTS = "results.csv"
@@ -51,7 +59,7 @@ HEADER = ",".join([*COLUMNS, "crc"])
 
 
 class TornLineWarning(UserWarning):
-    """A torn last line was cut from a results file (an interrupted write; its episode reruns)."""
+    """A bad last line was cut from (or ignored in) a results file: an interrupted write."""
 
 
 # ---------------------------------------------------------------------------- one line
@@ -114,20 +122,7 @@ def _fsync_append(path: Path, data: bytes) -> None:
         os.close(fd)
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _cut_torn_tail(path: Path, good_end: int, what: str) -> None:
+def _cut_torn_tail(path: Path, good_end: int, what: str, consequence: str, kind: str = "torn") -> None:
     """Move the bytes of ``path`` after ``good_end`` to ``path.torn`` and truncate ``path`` there."""
     data = path.read_bytes()[good_end:]
     if not data:
@@ -138,8 +133,8 @@ def _cut_torn_tail(path: Path, good_end: int, what: str) -> None:
         f.flush()
         os.fsync(f.fileno())
     warnings.warn(
-        f"{path}: cut a torn last line ({what}; an interrupted write) and kept its {len(data)} bytes in "
-        f"{path.name}.torn; its episode will run again",
+        f"{path}: cut a {kind} last line ({what}) and kept its {len(data)} bytes in "
+        f"{path.name}.torn; {consequence}",
         TornLineWarning,
         stacklevel=3,
     )
@@ -168,6 +163,7 @@ def read_results(path: Path, *, repair: bool = False) -> dict[str, dict[str, Any
             "it is left as is: choose another --out",
         )
     rows: dict[str, dict[str, Any]] = {}
+    line_of: dict[str, int] = {}
     offset = len(lines[0]) + 1
     body = lines[1:]
     for i, line in enumerate(body):
@@ -178,22 +174,37 @@ def read_results(path: Path, *, repair: bool = False) -> dict[str, dict[str, Any
             if last:  # bytes after the final newline: an unfinished line
                 raise ValueError("no final newline")
             row = decode_row(line)
+            if row["episode_id"] in line_of:
+                raise ValueError(f"repeats episode {row['episode_id']} of line {line_of[row['episode_id']]}")
         except (ValueError, UnicodeDecodeError) as exc:
             is_tail = last or (i == len(body) - 2 and body[-1] == b"")
             if not is_tail:
                 raise ResultsFileError(
                     path,
-                    f"line {i + 2} is corrupt ({exc}); the file is left as is: repair or move it, "
+                    f"line {i + 2} {_bad(exc)}; the file is left as is: repair or move it, "
                     "or choose another --out",
                 ) from None
+            kind = "duplicate" if str(exc).startswith("repeats") else "torn"
+            what = f"it {exc}" if kind == "duplicate" else f"{exc}; an interrupted write"
             if repair:
-                _cut_torn_tail(path, offset, str(exc))
+                then = (
+                    "the first row of its episode stands"
+                    if kind == "duplicate"
+                    else "its episode will run again"
+                )
+                _cut_torn_tail(path, offset, what, then, kind)
             else:
-                warnings.warn(f"{path}: ignoring a torn last line ({exc})", TornLineWarning, stacklevel=2)
+                warnings.warn(f"{path}: ignoring a {kind} last line ({what})", TornLineWarning, stacklevel=2)
             break
-        rows.setdefault(row["episode_id"], row)
+        rows[row["episode_id"]] = row
+        line_of[row["episode_id"]] = i + 2
         offset += len(line) + 1
     return rows
+
+
+def _bad(exc: Exception) -> str:
+    """``line N <this>``: "repeats episode ... of line M" or "is corrupt (why)"."""
+    return str(exc) if str(exc).startswith("repeats") else f"is corrupt ({exc})"
 
 
 def read_configs(path: Path, *, repair: bool = False) -> dict[str, dict[str, Any]]:
@@ -219,7 +230,11 @@ def read_configs(path: Path, *, repair: bool = False) -> dict[str, dict[str, Any
                     path, f"line {i + 1} is corrupt ({exc}); the file is left as is"
                 ) from None
             if repair:
-                _cut_torn_tail(path, offset, str(exc))
+                then = (
+                    "an episode whose row is recorded gets its configuration rebuilt from the sweep's "
+                    "spec; one without a row runs again"
+                )
+                _cut_torn_tail(path, offset, f"{exc}; an interrupted write", then)
             break
         offset += len(line) + 1
     return out
@@ -237,6 +252,8 @@ class ResultsStore:
         self.configs_path = self.out_dir / CONFIGS
         self.manifest_path = self.out_dir / MANIFEST
         self.rows: dict[str, dict[str, Any]] = {}
+        self.configured: set[str] = set()
+        """Ids of the episodes with a configuration line."""
         self._lock_fd: int | None = None
         self._manifest: dict[str, Any] = {}
 
@@ -252,7 +269,7 @@ class ResultsStore:
                 self.rows = read_results(self.results_path, repair=True)
             else:
                 _fsync_append(self.results_path, HEADER.encode() + b"\n")
-            read_configs(self.configs_path, repair=True)
+            self.configured = set(read_configs(self.configs_path, repair=True))
             manifest["runs"].append(
                 {
                     "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -261,7 +278,7 @@ class ResultsStore:
                     "rows_before": len(self.rows),
                 }
             )
-            _atomic_write(self.manifest_path, json.dumps(manifest, indent=1) + "\n")
+            write_text(self.manifest_path, json.dumps(manifest, indent=1) + "\n")
             self._manifest = manifest
         except BaseException:
             self.close()
@@ -294,7 +311,7 @@ class ResultsStore:
                     "(or a damaged one); it is left as is: choose another --out",
                 )
             manifest = {**expected, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "runs": []}
-            _atomic_write(self.manifest_path, json.dumps(manifest, indent=1) + "\n")
+            write_text(self.manifest_path, json.dumps(manifest, indent=1) + "\n")
             return manifest
         try:
             manifest = json.loads(self.manifest_path.read_text())
@@ -317,17 +334,31 @@ class ResultsStore:
 
     # ------------------------------------------------------------------ writing
     def append(self, row: dict[str, Any], config: dict[str, Any]) -> None:
-        """Record one finished episode: its configuration, then its row (each fsynced)."""
+        """Record one finished episode: its configuration, then its row (each fsynced).
+
+        An episode already recorded is refused (``ValueError``): every episode has one row.
+        """
+        if row["episode_id"] in self.rows:
+            raise ValueError(f"episode {row['episode_id']} is already recorded in {self.results_path}")
         line = encode_row(row)
-        _fsync_append(self.configs_path, (json.dumps(config, sort_keys=True, allow_nan=True) + "\n").encode())
+        self.append_config(config)
         _fsync_append(self.results_path, line)
-        self.rows.setdefault(row["episode_id"], row)
+        self.rows[row["episode_id"]] = row
+
+    def append_config(self, config: dict[str, Any]) -> None:
+        """Record one episode's configuration line (fsynced)."""
+        _fsync_append(self.configs_path, (json.dumps(config, sort_keys=True, allow_nan=True) + "\n").encode())
+        self.configured.add(config["episode_id"])
+
+    def unconfigured(self) -> set[str]:
+        """Ids of recorded episodes whose configuration line is missing (it was torn)."""
+        return set(self.rows) - self.configured
 
     def finish(self, **facts: Any) -> None:
         """Record facts about the run that just ended (``ran``, ``wall_s``, ...) in ``sweep.json``."""
         run = self._manifest["runs"][-1]
         run.update(finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"), rows_after=len(self.rows), **facts)
-        _atomic_write(self.manifest_path, json.dumps(self._manifest, indent=1) + "\n")
+        write_text(self.manifest_path, json.dumps(self._manifest, indent=1) + "\n")
 
     def close(self) -> None:
         if self._lock_fd is not None:

@@ -1,0 +1,158 @@
+"""A hung episode times out and a dying worker is retried once; the sweep goes on, and both are recorded.
+
+The faults come from ``tests/faults/faulty_sweep.py``: ``fault_sleep`` hangs in its first call,
+``fault_die`` SIGKILLs its worker every time, ``fault_die_once`` only the first time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+from pdqp_gym.evaluation import Sweep, leaderboard, run_sweep
+from pdqp_gym.evaluation.storage import read_configs, read_results
+
+TIMEOUT = 4.0
+"""--episode-timeout of the injected sweep [s]: far above a 0.2 s cart-pole episode (≈ 0.05 s)."""
+
+
+@pytest.fixture(scope="module")
+def faulty_run(tmp_path_factory):
+    """pd beside one episode of each fault, on 2 workers: rows, configurations, stderr, exit code, wall."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    tmp = tmp_path_factory.mktemp("faults")
+    out = tmp / "out"
+    args = [sys.executable, str(Path(__file__).with_name("faulty_sweep.py")), "--out", str(out),
+            "--controllers", "pd,fault_sleep,fault_die,fault_die_once", "--envs", "CartPole-v0",
+            "--mass-scales", "1", "--seeds", "0", "--horizon", "0.2", "--workers", "2",
+            "--episode-timeout", str(TIMEOUT), "--no-progress"]  # fmt: skip
+    start = time.monotonic()
+    proc = subprocess.run(args, env={**os.environ, "PDQP_FAULT_DIR": str(tmp), "PYTHONWARNINGS": "ignore"},
+                          capture_output=True, text=True, timeout=300, start_new_session=True)  # fmt: skip
+    wall = time.monotonic() - start
+    rows = {r["controller"]: r for r in read_results(out / "results.csv").values()}
+    return {"rows": rows, "configs": read_configs(out / "episodes.jsonl"), "err": proc.stderr,
+            "code": proc.returncode, "wall": wall, "out": out, "tmp": tmp}  # fmt: skip
+
+
+def test_a_hung_episode_is_recorded_as_timeout_and_the_sweep_goes_on(faulty_run):
+    rows = faulty_run["rows"]
+    assert set(rows) == {"pd", "fault_sleep", "fault_die", "fault_die_once"}, faulty_run["err"]
+    hung = rows["fault_sleep"]
+    assert hung["status"] == "timeout" and hung["termination_reason"] == "timeout"
+    assert not hung["success"] and math.isnan(hung["rmse"])
+    assert f"{TIMEOUT:g} s" in hung["error_message"] and "--episode-timeout" in hung["error_message"]
+    assert TIMEOUT <= hung["wall_s"] < TIMEOUT + 5.0
+    assert rows["pd"]["status"] == "ok" and rows["pd"]["success"]
+    assert faulty_run["code"] == 0  # some episodes succeeded
+
+
+def test_a_dying_worker_is_retried_once_then_recorded_as_worker_died(faulty_run):
+    died = faulty_run["rows"]["fault_die"]
+    assert died["status"] == "worker_died" and died["termination_reason"] == "worker_died"
+    assert not died["success"]
+    assert "twice" in died["error_message"] and "SIGKILL" in died["error_message"]
+    once = faulty_run["rows"]["fault_die_once"]
+    assert (faulty_run["tmp"] / "died").exists()  # it did kill its first worker
+    assert once["status"] == "ok" and once["success"]  # and the retry in a fresh worker ran it
+
+
+def test_every_faulty_episode_has_its_configuration_and_can_be_rerun(faulty_run):
+    configs = faulty_run["configs"]
+    for row in faulty_run["rows"].values():
+        assert configs[row["episode_id"]]["episode"]["controller"] == row["controller"]
+
+
+def test_the_leaderboard_counts_timeouts_and_dead_workers_as_failures(faulty_run):
+    md = (faulty_run["out"] / "leaderboard.md").read_text()
+    table = pd.read_csv(faulty_run["out"] / "leaderboard.csv").set_index("entry")
+    for name in ("fault_sleep", "fault_die"):
+        assert table.loc[name, "success_rate"] == 0.0 and table.loc[name, "errors"] == 1
+        assert math.isnan(table.loc[name, "rmse_mean"])
+    assert table.loc["pd", "success_rate"] == 1.0
+    assert "timeout" in md and "worker_died" in md
+
+
+def test_leaderboard_statuses_from_rows():
+    """Per status: counted in the episodes, never a success, excluded from the error means."""
+    base = {"controller": "pd", "gains": "default", "env": "pdqp_gym/CartPole-v0", "mass_scale": 1.0,
+            "limit_hit_fraction": 0.0, "delta_max": math.nan, "delta_steps": 0, "qp_us_median": math.nan,
+            "qp_us_p99": math.nan, "solver_fallbacks": 0, "max_error": 0.1, "final_error": 0.1}  # fmt: skip
+    rows = [
+        {**base, "seed": 0, "status": "ok", "success": True, "rmse": 0.05},
+        {**base, "seed": 1, "status": "ok", "success": True, "rmse": 0.07},
+        {**base, "seed": 2, "status": "timeout", "success": False, "rmse": math.nan},
+        {**base, "seed": 3, "status": "worker_died", "success": False, "rmse": 99.0},
+    ]
+    table = leaderboard.aggregate(pd.DataFrame(rows))
+    (row,) = table.to_dict("records")
+    assert row["episodes"] == 4 and row["errors"] == 2 and row["success_rate"] == 0.5
+    assert row["timeouts"] == 1 and row["workers_died"] == 1
+    np.testing.assert_allclose(row["rmse_mean"], 0.06, atol=1e-15)  # the two that ran
+
+
+def test_the_serial_backend_times_out_a_hung_episode_too(tmp_path, monkeypatch):
+    """``--workers 1`` runs in-process: a Python-level hang is interrupted by SIGALRM."""
+    import pdqp_gym.agents
+
+    class Hangs:
+        def __call__(self, t, q, qd):
+            time.sleep(3600.0)
+
+    monkeypatch.setattr(pdqp_gym.agents, "make_controller", lambda spec, env: Hangs(), raising=False)
+    sweep = Sweep(name="hang", controllers=["residual_hang", "pd"], envs=["CartPole-v0"], mass_scales=[1.0],
+                  seeds=[0], env_kwargs={"*": {"horizon": 0.2}})  # fmt: skip
+    start = time.monotonic()
+    result = run_sweep(sweep, tmp_path, workers=1, episode_timeout=1.0, progress=False, report=False)
+    assert time.monotonic() - start < 30.0
+    status = dict(zip(result.results["controller"], result.results["status"], strict=True))
+    assert status == {"residual_hang": "timeout", "pd": "ok"}
+    assert result.failed == 1
+
+
+@pytest.mark.parametrize("bad", [-1.0, math.nan, math.inf, "x"])
+def test_a_bad_episode_timeout_is_refused(tmp_path, bad):
+    from pdqp_gym.evaluation import SpecError
+
+    sweep = Sweep(name="t", controllers=["pd"], envs=["CartPole-v0"], mass_scales=[1.0], seeds=[0])
+    with pytest.raises(SpecError, match="episode timeout must be a number of seconds > 0"):
+        run_sweep(sweep, tmp_path, workers=1, episode_timeout=bad, progress=False, report=False)
+    assert not tmp_path.joinpath("results.csv").exists()
+
+
+@pytest.mark.expensive
+def test_ray_records_timeouts_and_dead_workers_too(tmp_path, monkeypatch):
+    """A local Ray: a 60 s episode under a 0.5 s timeout, and a task that SIGKILLs its worker."""
+    from pdqp_gym.evaluation import backends
+
+    def dies_on_seed_1(episode, timeout):
+        import os
+        import signal
+
+        from pdqp_gym.evaluation.backends import timed_episode
+
+        if episode.seed == 1:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return timed_episode(episode, timeout)
+
+    dies_on_seed_1.__module__ = "__main__"  # cloudpickle sends it by value to the Ray workers
+    monkeypatch.setattr(backends, "timed_episode", dies_on_seed_1)
+    sweep = Sweep(name="ray", controllers=["pd"], envs=["CartPole-v0", "CartPoleTrack-v0"], mass_scales=[1.0],
+                  seeds=[0, 1], env_kwargs={"pdqp_gym/CartPole-v0": {"horizon": 60.0},
+                                            "pdqp_gym/CartPoleTrack-v0": {"horizon": 0.2}})  # fmt: skip
+    result = run_sweep(sweep, tmp_path, workers=1, backend="ray", episode_timeout=0.5, progress=False,
+                       report=False)  # fmt: skip
+    status = {(e.split("/")[1], s): st for e, s, st in result.results[["env", "seed", "status"]].values}
+    assert status == {
+        ("CartPole-v0", 0): "timeout",
+        ("CartPoleTrack-v0", 0): "ok",
+        ("CartPole-v0", 1): "worker_died",
+        ("CartPoleTrack-v0", 1): "worker_died",
+    }
