@@ -1,6 +1,8 @@
 """SB3 callbacks of ``pdqp-train``: checkpoints that carry their metadata, and the learning curve.
 
-Both are plain ``stable_baselines3.common.callbacks`` subclasses.
+Both are plain ``stable_baselines3.common.callbacks`` subclasses. Every file they write is written
+whole or not at all (:func:`save_model`: a temporary file, then ``os.replace``), so a kill during a
+checkpoint leaves the previous checkpoints intact.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from typing import Any
 import numpy as np
 from pdqp_gym.agents import metadata
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+from pdqp_gym._atomic import replacing
 
 EVAL_COLUMNS = ["timesteps", "wall_s", "train_wall_s", "episodes", "rmse_mean", "rmse_max", "return_mean",
                 "limit_hit_steps", "failures", "seeds"]  # fmt: skip
@@ -53,6 +57,23 @@ def rollout(model: Any, env: Any, seed: int, options: dict | None = None) -> dic
     }
 
 
+def save_model(model: Any, path: str | Path, meta: dict[str, Any]) -> Path:
+    """Save an SB3 ``model`` with its pdqp_gym ``meta`` to ``path``, atomically."""
+    path = Path(path)
+    with replacing(path, suffix=".zip") as tmp:
+        model.save(tmp)
+        metadata.write(tmp, meta)
+    return path
+
+
+def save_replay_buffer(model: Any, path: str | Path) -> Path:
+    """Save the replay buffer of an off-policy SB3 ``model`` to ``path`` (a .pkl), atomically."""
+    path = Path(path)
+    with replacing(path, suffix=".pkl") as tmp:
+        model.save_replay_buffer(tmp)
+    return path
+
+
 class MetadataCheckpoint(CheckpointCallback):
     """SB3's ``CheckpointCallback`` (model and replay buffer every ``save_freq`` calls), plus metadata.
 
@@ -66,13 +87,21 @@ class MetadataCheckpoint(CheckpointCallback):
         super().__init__(save_freq, str(save_path), name_prefix="model", save_replay_buffer=True, **kwargs)
         self._meta = meta
 
-    def save_now(self) -> Path:
-        """Save a checkpoint at the current step (also used when training is interrupted)."""
-        path = Path(self._checkpoint_path(extension="zip"))
-        self.model.save(path)
-        metadata.write(path, {**self._meta(), "timesteps": int(self.num_timesteps)})
-        if getattr(self.model, "replay_buffer", None) is not None:
-            self.model.save_replay_buffer(self._checkpoint_path("replay_buffer_", extension="pkl"))
+    def save_now(self, model: Any = None) -> Path:
+        """Save a checkpoint of ``model`` (default: the one training) at its step count.
+
+        Used every ``save_freq`` calls, when training is interrupted, and for the final model (so
+        the newest checkpoint is what ``model.zip`` holds and ``--resume`` continues from it).
+        """
+        model = self.model if model is None else model
+        steps = int(model.num_timesteps)
+        path = Path(self.save_path) / f"{self.name_prefix}_{steps}_steps.zip"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_model(model, path, {**self._meta(), "timesteps": steps})
+        if getattr(model, "replay_buffer", None) is not None:
+            save_replay_buffer(
+                model, Path(self.save_path) / f"{self.name_prefix}_replay_buffer_{steps}_steps.pkl"
+            )
         self._prune()
         return path
 
@@ -83,17 +112,22 @@ class MetadataCheckpoint(CheckpointCallback):
 
     def _prune(self) -> None:
         """Keep the replay buffer of the newest checkpoint only (each is tens of MB); keep every model."""
-        buffers = sorted(Path(self.save_path).glob("model_replay_buffer_*_steps.pkl"), key=_steps_of)
+        buffers = sorted(Path(self.save_path).glob("model_replay_buffer_*_steps.pkl"), key=steps_of)
         for old in buffers[:-1]:
             old.unlink(missing_ok=True)
 
 
-def _steps_of(path: Path) -> int:
+def steps_of(path: Path) -> int:
+    """The step count in a checkpoint's name (``model_<steps>_steps.zip``)."""
     return int(path.stem.split("_")[-2])
 
 
 class TrackingEvaluation(BaseCallback):
     """Evaluate the deterministic policy every ``every`` env steps on fixed seeds; append to a CSV.
+
+    The last point of the curve is not taken during training: at the budget's last step SB3 has not
+    yet applied its last update, so ``pdqp-train`` evaluates the saved ``model.zip`` instead
+    (:meth:`evaluate` with ``policy``), and steps at or past ``final_timesteps`` are skipped here.
 
     Args:
         env: a (non-vectorised) residual env, separate from the training envs.
@@ -102,14 +136,16 @@ class TrackingEvaluation(BaseCallback):
         path: the CSV (``EVAL_COLUMNS``), appended, so a resumed run continues it.
         wall_offset, eval_offset: wall-clock seconds in total and in evaluations before this process
             (when resuming).
+        final_timesteps: the training budget; no evaluation during training at or past it.
     """
 
     def __init__(self, env: Any, seeds: Sequence[int], every: int, path: str | Path, wall_offset: float = 0.0,
-                 eval_offset: float = 0.0, verbose: int = 0):  # fmt: skip
+                 eval_offset: float = 0.0, final_timesteps: int | None = None, verbose: int = 0):  # fmt: skip
         super().__init__(verbose)
         self.env = env
         self.seeds = [int(s) for s in seeds]
         self.every = int(every)
+        self.final_timesteps = final_timesteps
         self.path = Path(path)
         self.wall_offset = float(wall_offset)
         self.eval_s = float(eval_offset)
@@ -124,24 +160,29 @@ class TrackingEvaluation(BaseCallback):
     def _on_training_start(self) -> None:
         self._start = time.perf_counter()
         self._next = (self.num_timesteps // self.every) * self.every
-        if not self.path.exists():
-            with self.path.open("w", newline="") as f:
-                csv.writer(f).writerow(EVAL_COLUMNS)
         if self.num_timesteps == 0:
             self.evaluate()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next + self.every:
+        final = self.final_timesteps is not None and self.num_timesteps >= self.final_timesteps
+        if self.num_timesteps >= self._next + self.every and not final:
             self.evaluate()
         return True
 
-    def evaluate(self) -> dict[str, float]:
+    def evaluate(self, policy: Any = None) -> dict[str, float]:
+        """Evaluate ``policy`` (default: the model in training) and append its row.
+
+        Its row replaces any row at its step count or later (the curve of a checkpoint that was lost,
+        or the training-time point of the same step): one point per step count, in order.
+        """
+        policy = self.model if policy is None else policy
+        timesteps = int(policy.num_timesteps)
         start = time.perf_counter()
-        results = [rollout(self.model, self.env, seed) for seed in self.seeds]
+        results = [rollout(policy, self.env, seed) for seed in self.seeds]
         self.eval_s += time.perf_counter() - start
         rmse = np.array([r["rmse"] for r in results])
         row = {
-            "timesteps": int(self.num_timesteps),
+            "timesteps": timesteps,
             "wall_s": round(self.wall_s, 2),
             "train_wall_s": round(self.wall_s - self.eval_s, 2),
             "episodes": len(results),
@@ -152,15 +193,31 @@ class TrackingEvaluation(BaseCallback):
             "failures": int(sum(r["failed"] for r in results)),
             "seeds": " ".join(map(str, self.seeds)),
         }
+        if not self.path.exists():
+            with self.path.open("w", newline="") as f:
+                csv.writer(f).writerow(EVAL_COLUMNS)
+        self._drop_rows(after=timesteps - 1)
         with self.path.open("a", newline="") as f:
             csv.writer(f).writerow([row[c] for c in EVAL_COLUMNS])
             f.flush()
-        if self.logger is not None:
+        if self.model is not None and self.logger is not None:
             self.logger.record("eval/rmse_mean", row["rmse_mean"])
             self.logger.record("eval/limit_hit_steps", row["limit_hit_steps"])
-        self._next = (self.num_timesteps // self.every) * self.every
-        self.last_timesteps = int(self.num_timesteps)
+        self._next = (timesteps // self.every) * self.every
+        self.last_timesteps = timesteps
         return row
+
+    def _drop_rows(self, after: int) -> int:
+        """Remove the CSV's rows past ``after`` env steps (atomically); returns how many."""
+        if not self.path.is_file():
+            return 0
+        with self.path.open(newline="") as f:
+            rows = list(csv.reader(f))
+        keep = [rows[0]] + [r for r in rows[1:] if int(r[0]) <= after]
+        if len(keep) < len(rows):
+            with replacing(self.path) as tmp, tmp.open("w", newline="") as f:
+                csv.writer(f).writerows(keep)
+        return len(rows) - len(keep)
 
 
 class WallClockLimit(BaseCallback):

@@ -4,23 +4,30 @@
 
 writes into ``--out``:
 
-- ``config.json``: the run's full configuration (written first; a second run into the same
-  folder refuses to start unless ``--resume``);
-- ``checkpoints/model_<steps>_steps.zip`` every ``--checkpoint-every`` env steps (and the newest
-  replay buffer for SAC/TD3), each loadable as a controller; on Ctrl-C a last checkpoint is
-  written before exiting;
+- ``config.json``: the run's full configuration (written first, once every input is checked:
+  ``pdqp_gym.agents.inputs``; a second run into the same folder refuses to start unless ``--resume``);
+- ``checkpoints/model_<steps>_steps.zip`` every ``--checkpoint-every`` env steps and at the end (and
+  the newest replay buffer for SAC/TD3), each loadable as a controller and each written atomically
+  (a kill never leaves a torn one); on Ctrl-C a last checkpoint is written before exiting;
 - ``evaluations.csv``: the learning curve, the deterministic policy's tracking RMSE on fixed
   evaluation seeds (never used by the training envs) every ``--eval-every`` env steps, with the
-  wall-clock time (``pdqp_gym.agents.callbacks.EVAL_COLUMNS``);
+  wall-clock time (``pdqp_gym.agents.callbacks.EVAL_COLUMNS``); its last point is an evaluation
+  of the saved ``model.zip``;
 - ``monitor/``: SB3 Monitor files of the training episodes; ``tb/`` with ``--tensorboard``;
 - ``model.zip``: the final agent (``pdqp-eval --controllers residual_<algo>:OUT/model.zip``).
 
 ``kill <pid>`` (SIGTERM) and Ctrl-C save a last checkpoint before exiting; ``--max-minutes`` stops
 training at a wall-clock limit (the model is saved as usual).
 
-``--resume`` continues from the newest checkpoint up to ``--steps`` in total (the run's saved
-configuration wins over the other flags). Resuming is exact in its bookkeeping but not bit-for-bit
-identical to an uninterrupted run (SB3 does not save the random generators' states).
+``--resume`` continues from the newest checkpoint that loads up to ``--steps`` in total (the run's
+saved configuration wins over the other flags); a newer one that does not load (a copy cut short)
+is skipped with a warning, and the learning curve past the checkpoint is dropped. Resuming is
+exact in its bookkeeping but not bit-for-bit identical to an uninterrupted run (SB3 does not save
+the random generators' states).
+
+A bad input (a count below 1, an unknown env, env kwargs or hyperparameters the env or SB3
+refuses, an ``--out`` that cannot be a folder) is one line on stderr and exit code 2, before
+anything is written.
 
 Env steps are agent steps (50 Hz by default), summed over the vectorised envs; one is
 ``substeps`` (20) physics steps. Hyperparameter defaults: ``pdqp_gym.agents.algorithms``.
@@ -34,11 +41,15 @@ import shlex
 import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
+from pdqp_gym.agents import inputs
 from pdqp_gym.agents.algorithms import ALGOS, build, check_algo, hyperparameters
+from pdqp_gym.agents.inputs import TrainInputError
 
+from pdqp_gym._atomic import write_text
 from pdqp_gym.wrappers.residual import MODES, check_mode
 
 DEFAULT_ENV = "pdqp_gym/CartPoleTrackResidual-v0"
@@ -81,9 +92,30 @@ def _interrupt_on_sigterm() -> dict:
     return previous
 
 
-def _latest_checkpoint(folder: Path) -> Path | None:
-    zips = sorted(folder.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2]))
-    return zips[-1] if zips else None
+def _load_checkpoint(folder: Path, algo: str, venv: Any, tensorboard_log: str | None):
+    """``(model, path)`` of the newest checkpoint in ``folder`` that loads (``(None, None)``: there is none).
+
+    A newer checkpoint that does not load (cut short by a kill, damaged) gets a warning and is skipped.
+    """
+    from pdqp_gym.agents import metadata
+    from pdqp_gym.agents.algorithms import algo_class
+    from pdqp_gym.agents.callbacks import steps_of
+
+    skipped = []
+    for path in sorted(folder.glob("model_*_steps.zip"), key=steps_of, reverse=True):
+        try:
+            metadata.read(path)
+            model = algo_class(algo).load(path, env=venv, device="cpu", tensorboard_log=tensorboard_log)
+        except Exception as exc:  # noqa: BLE001 - a damaged file fails in zipfile, torch or SB3
+            skipped.append(f"{path.name} is not a readable checkpoint ({inputs.one_line(exc)})")
+            continue
+        if skipped:
+            warnings.warn(f"--resume: {'; '.join(skipped)}; resuming from {path.name}, the newest that loads",
+                          stacklevel=3)  # fmt: skip
+        return model, path
+    if skipped:
+        raise TrainInputError(f"--resume: no checkpoint in {folder} loads: {'; '.join(skipped)}")
+    return None, None
 
 
 def train(
@@ -109,43 +141,57 @@ def train(
     command: str | None = None,
     verbose: int = 0,
 ) -> Path:
-    """Train an agent; returns the path of the final ``model.zip`` (module docstring: files)."""
+    """Train an agent; returns the path of the final ``model.zip`` (module docstring: files).
+
+    Raises:
+        TrainInputError: a bad input (a ``ValueError``), before anything is written.
+    """
     import torch
     from pdqp_gym.agents import metadata
     from pdqp_gym.agents.algorithms import algo_class
-    from pdqp_gym.agents.callbacks import MetadataCheckpoint, TrackingEvaluation, WallClockLimit
+    from pdqp_gym.agents.callbacks import MetadataCheckpoint, TrackingEvaluation, WallClockLimit, save_model
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    algo, mode = check_algo(algo), check_mode(mode)
+    try:
+        algo, mode = check_algo(algo), check_mode(mode)
+    except ValueError as exc:
+        raise TrainInputError(str(exc)) from None
     if vec not in ("subproc", "dummy"):
-        raise ValueError(f"vec must be 'subproc' or 'dummy', got {vec!r}")
-    if int(n_envs) < 1:
-        raise ValueError(f"n_envs must be >= 1, got {n_envs!r}")
-    out = Path(out or f"runs/{env_id.split('/')[-1]}_{algo}_{mode}_s{seed}")
+        raise TrainInputError(f"--vec must be 'subproc' or 'dummy', got {vec!r}")
+    for flag, value in (("--n-envs", n_envs), ("--checkpoint-every", checkpoint_every),
+                        ("--eval-every", eval_every), ("--torch-threads", torch_threads)):  # fmt: skip
+        inputs.count(flag, value)
+    if total_timesteps is not None:
+        inputs.count("--steps", total_timesteps)
+    inputs.seed(seed)
+    inputs.minutes(max_minutes)
+    eval_seeds = inputs.seed_list(eval_seeds)
+    out = inputs.out_folder(Path(out or f"runs/{env_id.split('/')[-1]}_{algo}_{mode}_s{seed}"))
     config_path = out / "config.json"
     if resume:
-        if not config_path.is_file():
-            raise FileNotFoundError(f"--resume: no run in {out} (no config.json)")
-        config = json.loads(config_path.read_text())
+        config = inputs.saved_config(config_path)
         if total_timesteps is not None:
             config["total_timesteps"] = int(total_timesteps)  # resuming may extend the budget
     else:
         if config_path.exists():
-            raise FileExistsError(
+            raise TrainInputError(
                 f"{out} already holds a run; pass --resume to continue it or choose another --out"
             )
+        env_kwargs = inputs.mapping("--env-kwargs", env_kwargs)
+        params = hyperparameters(algo, inputs.mapping("--hyperparams", hyperparams))
+        inputs.env_and_hyperparameters(env_id, env_kwargs, mode, algo, params, seed)
         config = {
             "env_id": env_id,
             "algo": algo,
             "mode": mode,
-            "total_timesteps": int(total_timesteps or DEFAULT_STEPS[algo]),
+            "total_timesteps": int(DEFAULT_STEPS[algo] if total_timesteps is None else total_timesteps),
             "seed": int(seed),
             "n_envs": int(n_envs),
             "vec": vec,
-            "env_kwargs": dict(env_kwargs or {}),
-            "hyperparameters": hyperparameters(algo, hyperparams),
+            "env_kwargs": dict(env_kwargs),
+            "hyperparameters": params,
             "checkpoint_every": int(checkpoint_every),
             "eval_every": int(eval_every),
             "eval_seeds": [int(s) for s in eval_seeds],
@@ -154,7 +200,7 @@ def train(
             "versions": metadata.versions(),
         }
         out.mkdir(parents=True, exist_ok=True)
-        config_path.write_text(json.dumps(config, indent=2) + "\n")
+        write_text(config_path, json.dumps(config, indent=2) + "\n")
     env_id, algo, seed, n_envs = config["env_id"], config["algo"], config["seed"], config["n_envs"]
     env_kwargs = {**config["env_kwargs"], "mode": config["mode"]}
     total = config["total_timesteps"]
@@ -186,13 +232,16 @@ def train(
         }
 
     checkpoints = out / "checkpoints"
-    latest = _latest_checkpoint(checkpoints) if resume else None
     tb = str(out / "tb") if tensorboard else None
-    if latest is not None:
-        model = algo_class(algo).load(latest, env=venv, device="cpu", tensorboard_log=tb)
+    model, latest = _load_checkpoint(checkpoints, algo, venv, tb) if resume else (None, None)
+    if model is not None:
         buffer = checkpoints / f"model_replay_buffer_{model.num_timesteps}_steps.pkl"
-        if hasattr(model, "replay_buffer") and buffer.is_file():
-            model.load_replay_buffer(buffer)
+        if hasattr(model, "replay_buffer"):
+            if buffer.is_file():
+                model.load_replay_buffer(buffer)
+            else:
+                warnings.warn(f"--resume: no replay buffer saved with {latest.name}; it starts empty",
+                              stacklevel=2)  # fmt: skip
         print(f"resuming {out} from {latest.name} ({model.num_timesteps} of {total} env steps)")
     else:
         model = build(algo, venv, seed, config["hyperparameters"], tensorboard_log=tb, verbose=verbose)
@@ -200,64 +249,66 @@ def train(
     checkpoint = MetadataCheckpoint(max(config["checkpoint_every"] // n_envs, 1), checkpoints, meta)
     evaluation = TrackingEvaluation(eval_env, config["eval_seeds"], config["eval_every"],
                                     out / "evaluations.csv", wall_offset=progress["wall_s"],
-                                    eval_offset=progress["eval_s"])  # fmt: skip
+                                    eval_offset=progress["eval_s"], final_timesteps=total)  # fmt: skip
     start = time.perf_counter()
     callbacks = [checkpoint, evaluation]
     if max_minutes is not None:
         callbacks.append(WallClockLimit(max_minutes * 60.0, offset=progress["wall_s"]))
 
     def save_progress() -> None:
-        progress_path.write_text(json.dumps({"timesteps": int(model.num_timesteps),
-                                             "wall_s": evaluation.wall_s,
-                                             "eval_s": evaluation.eval_s}) + "\n")  # fmt: skip
+        write_text(progress_path, json.dumps({"timesteps": int(model.num_timesteps),
+                                              "wall_s": evaluation.wall_s,
+                                              "eval_s": evaluation.eval_s}) + "\n")  # fmt: skip
 
-    previous = _interrupt_on_sigterm()
     try:
-        if done < total:
-            model.learn(total_timesteps=total - done, callback=callbacks, progress_bar=progress_bar,
-                        reset_num_timesteps=latest is None, tb_log_name="run")  # fmt: skip
-        if evaluation.last_timesteps != model.num_timesteps:
-            evaluation.evaluate()  # the final point of the learning curve
-    except KeyboardInterrupt:
-        path = checkpoint.save_now()
-        save_progress()
-        print(
-            f"\ninterrupted: saved {path} ({model.num_timesteps} env steps); continue with --resume",
-            file=sys.stderr,
-        )
-        raise
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        previous = _interrupt_on_sigterm()
         try:
-            venv.close()
-        except (BrokenPipeError, EOFError, ConnectionError):  # workers already gone (Ctrl-C hits them too)
-            pass
+            if done < total:
+                model.learn(total_timesteps=total - done, callback=callbacks, progress_bar=progress_bar,
+                            reset_num_timesteps=latest is None, tb_log_name="run")  # fmt: skip
+        except KeyboardInterrupt:
+            path = checkpoint.save_now(model)
+            save_progress()
+            print(
+                f"\ninterrupted: saved {path} ({model.num_timesteps} env steps); continue with --resume",
+                file=sys.stderr,
+            )
+            raise
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+            try:
+                venv.close()
+            except (BrokenPipeError, EOFError, ConnectionError):  # workers gone (Ctrl-C hits them too)
+                pass
+        save_progress()
+        facts = {"timesteps": int(model.num_timesteps), "wall_s": evaluation.wall_s,
+                 "train_wall_s": evaluation.wall_s - evaluation.eval_s}  # fmt: skip
+        final = save_model(model, out / "model.zip", {**meta(), **facts})
+        if int(model.num_timesteps) != done or latest is None:
+            checkpoint.save_now(model)  # the newest checkpoint is the final model: --resume continues from it
+        # The learning curve's last point: the saved file, not the model in memory (SB3 applies its
+        # last update after the last callback, so a point taken during training would be older).
+        row = evaluation.evaluate(algo_class(algo).load(final, device="cpu"))
+        save_progress()
+    finally:
         eval_env.close()
-    save_progress()
-    final = out / "model.zip"
-    model.save(final)
-    metadata.write(final, {**meta(), "timesteps": int(model.num_timesteps), "wall_s": evaluation.wall_s,
-                           "train_wall_s": evaluation.wall_s - evaluation.eval_s})  # fmt: skip
     elapsed = time.perf_counter() - start
     print(f"trained {algo} ({config['mode']}) for {model.num_timesteps} env steps in {elapsed:.0f} s "
-          f"(this process); model: {final}; learning curve: {out / 'evaluations.csv'}")  # fmt: skip
+          f"(this process); model: {final} (RMSE {row['rmse_mean']:.6g} on seeds {row['seeds']}); "
+          f"learning curve: {out / 'evaluations.csv'}")  # fmt: skip
     return final
 
 
-def _seeds(text: str) -> tuple[int, ...]:
-    out: list[int] = []
-    for part in text.split(","):
-        if "-" in part:
-            lo, hi = part.split("-")
-            out += range(int(lo), int(hi) + 1)
-        elif part:
-            out.append(int(part))
-    return tuple(out)
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one :class:`TrainInputError` line (not usage text and a SystemExit)."""
+
+    def error(self, message: str):
+        raise TrainInputError(f"{message} (pdqp-train --help lists the options)")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pdqp-train",
         description="Train a Stable-Baselines3 agent on a pdqp_gym residual env (PD-QP underneath).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -301,23 +352,21 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="stop training (and save) once the run's wall-clock time exceeds this",
     )
-    args = parser.parse_args(argv)
-    try:
-        env_kwargs = json.loads(args.env_kwargs)
-        hyper = json.loads(args.hyperparams)
-    except json.JSONDecodeError as exc:
-        parser.error(f"--env-kwargs/--hyperparams must be JSON: {exc}")
-    if "mode" in env_kwargs:
-        parser.error("give the mode with --mode, not in --env-kwargs")
     command = "pdqp-train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    from pdqp_gym.evaluation.backends import quiet_pybullet
+
+    quiet_pybullet()  # its banner on stderr would hide a one-line error
     try:
+        args = parser.parse_args(argv)
+        env_kwargs = inputs.json_object("--env-kwargs", args.env_kwargs)
+        hyper = inputs.json_object("--hyperparams", args.hyperparams)
         train(env_id=args.env, algo=args.algo, mode=args.mode, total_timesteps=args.steps, seed=args.seed,
               out=args.out, n_envs=args.n_envs, vec=args.vec, env_kwargs=env_kwargs, hyperparams=hyper,
               checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
-              eval_seeds=_seeds(args.eval_seeds),
+              eval_seeds=inputs.seeds(args.eval_seeds),
               resume=args.resume, tensorboard=args.tensorboard, progress_bar=not args.no_progress,
               torch_threads=args.torch_threads, max_minutes=args.max_minutes, command=command)  # fmt: skip
-    except (FileExistsError, FileNotFoundError, ValueError) as exc:
+    except TrainInputError as exc:
         print(f"pdqp-train: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -69,9 +69,7 @@ def test_a_second_run_into_the_same_folder_refuses(smoke_run, capsys):
 
 
 def test_bad_cli_input_names_the_valid_choices(capsys):
-    with pytest.raises(SystemExit):
-        main(["--algo", "dqn"])
+    assert main(["--algo", "dqn"]) == 2
     assert "invalid choice: 'dqn'" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["--env-kwargs", "{mode: raw}"])
-    assert "must be JSON" in capsys.readouterr().err
+    assert main(["--env-kwargs", "{mode: raw}"]) == 2
+    assert "must be a JSON object" in capsys.readouterr().err
