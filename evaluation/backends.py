@@ -27,6 +27,8 @@ Faults (each guarantee and its test: ``docs/reliability.md``):
   SIGKILL when its parent exits (``prctl(PR_SET_PDEATHSIG)``) and runs a watchdog thread that exits
   once its parent is gone (any POSIX system), so no worker outlives the sweep by more than
   :data:`WATCH_S`. Then the multiprocessing resource tracker sees its last pipe close and exits too.
+  (Linux sends that signal when the *thread* that started the worker ends: the pool's workers are
+  started and stopped inside one ``run`` call, so run the sweep from a thread that outlives it.)
 """
 
 from __future__ import annotations

@@ -231,7 +231,10 @@ def main(argv: list[str] | None = None) -> int:
             if args.report:
                 summary(report(args.out))
                 return 0
-            stored, new, diff = rerun(args.out, args.rerun)
+            from pdqp_gym.evaluation.backends import DEFAULT_EPISODE_TIMEOUT
+
+            timeout = DEFAULT_EPISODE_TIMEOUT if args.episode_timeout is None else args.episode_timeout
+            stored, new, diff = rerun(args.out, args.rerun, episode_timeout=timeout)
             if diff:
                 for c in diff:
                     print(f"{c}: recorded {stored[c]!r}, rerun {new[c]!r}")

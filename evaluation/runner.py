@@ -270,12 +270,14 @@ def report(out_dir: str | Path, title: str | None = None) -> SweepResult:
     return result
 
 
-def rerun(out_dir: str | Path, episode_id: str) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
+def rerun(
+    out_dir: str | Path, episode_id: str, episode_timeout: float | None = backends.DEFAULT_EPISODE_TIMEOUT
+) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
     """Run a recorded episode again from ``OUT/episodes.jsonl``: ``(stored_row, new_row, differing columns)``.
 
-    Only deterministic columns are compared (timings always differ). Nothing is written.
+    Only deterministic columns are compared (timings always differ). Nothing is written. The episode
+    runs in this process under ``episode_timeout`` (SIGALRM, as with ``workers=1``).
     """
-    from pdqp_gym.evaluation.episode import run_episode
     from pdqp_gym.evaluation.storage import read_results
 
     out = Path(out_dir)
@@ -292,7 +294,7 @@ def rerun(out_dir: str | Path, episode_id: str) -> tuple[dict[str, Any], dict[st
     episode = Episode.from_dict(configs[episode_id]["episode"])
     if episode.episode_id != episode_id:
         raise SpecError(f"episode {episode_id!r}: its recorded spec hashes to {episode.episode_id} (edited?)")
-    new, _ = run_episode(episode)
+    new, _ = backends.timed_episode(episode, backends.check_timeout(episode_timeout))
     stored = rows[episode_id]
     diff = [c for c in DETERMINISTIC_COLUMNS if not nan_equal(stored[c], new[c])]
     return stored, new, diff

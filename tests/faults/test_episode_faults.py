@@ -64,7 +64,7 @@ def test_a_dying_worker_is_retried_once_then_recorded_as_worker_died(faulty_run)
     assert once["status"] == "ok" and once["success"]  # and the retry in a fresh worker ran it
 
 
-def test_every_faulty_episode_has_its_configuration_and_can_be_rerun(faulty_run):
+def test_every_faulty_episode_has_its_configuration(faulty_run):
     configs = faulty_run["configs"]
     for row in faulty_run["rows"].values():
         assert configs[row["episode_id"]]["episode"]["controller"] == row["controller"]

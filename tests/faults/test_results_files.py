@@ -98,3 +98,14 @@ def test_no_report_names_no_leaderboard(tmp_path, capsys):
     assert code == 0 and not (out / "leaderboard.md").exists()
     assert "leaderboard.md" not in text
     assert f"pdqp-eval --out {out} --report" in " ".join(text.split())
+
+
+def test_the_store_refuses_a_second_row_of_an_episode(copy):
+    from pdqp_gym.evaluation.storage import ResultsStore
+
+    rows = read_results(copy / "results.csv")
+    row = next(iter(rows.values()))
+    before = (copy / "results.csv").read_bytes()
+    with ResultsStore(copy).open() as store, pytest.raises(ValueError, match="already recorded"):
+        store.append(row, {"episode_id": row["episode_id"]})
+    assert (copy / "results.csv").read_bytes() == before

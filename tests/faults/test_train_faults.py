@@ -147,7 +147,6 @@ def test_the_newest_checkpoint_is_the_final_model(short_run):
     np.testing.assert_allclose(_saved_model_rmse(newest, [9000]), saved, rtol=0, atol=1e-12)
 
 
-@pytest.mark.expensive
 def test_resume_falls_back_past_a_torn_newest_checkpoint(short_run, tmp_path):
     import shutil
 
