@@ -204,7 +204,7 @@ def test_the_command_prints_exactly_one_line(tmp_path):
         "--env-kwargs",
         '{"a": 1}',
     ]
-    proc = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("pdqp-train: error: --env-kwargs:"), (
         proc.stderr
