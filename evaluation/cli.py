@@ -214,9 +214,13 @@ def main(argv: list[str] | None = None) -> int:
     from pdqp_gym.evaluation.interrupts import SweepInterrupted
 
     args = parser().parse_args(argv)
+    import signal
+
     from pdqp_gym.evaluation.backends import quiet_pybullet
 
     quiet_pybullet()
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:  # a background job of a shell: Ctrl-C still stops
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         if args.list:
             print(_listing())
