@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from pdqp_gym.agents import metadata
+from pdqp_gym.agents.export import export
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 
 from pdqp_gym._atomic import replacing
@@ -58,11 +59,16 @@ def rollout(model: Any, env: Any, seed: int, options: dict | None = None) -> dic
 
 
 def save_model(model: Any, path: str | Path, meta: dict[str, Any]) -> Path:
-    """Save an SB3 ``model`` with its pdqp_gym ``meta`` to ``path``, atomically."""
+    """Save an SB3 ``model`` with its pdqp_gym ``meta`` to ``path`` atomically, then its portable export.
+
+    The export (``<stem>.policy.json`` / ``.npz``) records the .zip's SHA-256, so it is written once the
+    .zip is in place; a kill between the two leaves a .zip whose old export, if any, loaders refuse.
+    """
     path = Path(path)
     with replacing(path, suffix=".zip") as tmp:
         model.save(tmp)
         metadata.write(tmp, meta)
+    export(model, path)  # loads with numpy alone, unpickles nothing
     return path
 
 
@@ -78,7 +84,8 @@ class MetadataCheckpoint(CheckpointCallback):
     """SB3's ``CheckpointCallback`` (model and replay buffer every ``save_freq`` calls), plus metadata.
 
     Every saved .zip gets the run's metadata (``pdqp_gym.agents.metadata``) with its own step
-    count, so any checkpoint loads as a controller.
+    count and its portable export (``pdqp_gym.agents.export``), so any checkpoint loads as a
+    controller, without torch.
     """
 
     def __init__(

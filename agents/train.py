@@ -14,7 +14,9 @@ writes into ``--out``:
   wall-clock time (``pdqp_gym.agents.callbacks.EVAL_COLUMNS``); its last point is an evaluation
   of the saved ``model.zip``;
 - ``monitor/``: SB3 Monitor files of the training episodes; ``tb/`` with ``--tensorboard``;
-- ``model.zip``: the final agent (``pdqp-eval --controllers residual_<algo>:OUT/model.zip``).
+- ``model.zip``: the final agent (``pdqp-eval --controllers residual_<algo>:OUT/model.zip``), and
+  its portable export ``model.policy.json`` + ``model.policy.npz`` (``pdqp_gym.agents.portable``:
+  what ``pdqp-eval`` loads, with numpy alone); each checkpoint has its export too.
 
 ``kill <pid>`` (SIGTERM) and Ctrl-C save a last checkpoint before exiting; ``--max-minutes`` stops
 training at a wall-clock limit (the model is saved as usual).
@@ -46,7 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from pdqp_gym.agents import inputs
-from pdqp_gym.agents.algorithms import ALGOS, build, check_algo, hyperparameters
+from pdqp_gym.agents.algorithms import ALGOS, algo_class, build, check_algo, hyperparameters
 from pdqp_gym.agents.inputs import TrainInputError
 
 from pdqp_gym._atomic import write_text
@@ -145,19 +147,20 @@ def train(
 
     Raises:
         TrainInputError: a bad input (a ``ValueError``), before anything is written.
+        ImportError: without the ``[rl]`` extra (the message names the pip command).
     """
+    try:
+        algo, mode = check_algo(algo), check_mode(mode)
+    except ValueError as exc:
+        raise TrainInputError(str(exc)) from None
+    algo_class(algo)  # without the [rl] extra: ImportError naming the pip command
     import torch
     from pdqp_gym.agents import metadata
-    from pdqp_gym.agents.algorithms import algo_class
     from pdqp_gym.agents.callbacks import MetadataCheckpoint, TrackingEvaluation, WallClockLimit, save_model
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    try:
-        algo, mode = check_algo(algo), check_mode(mode)
-    except ValueError as exc:
-        raise TrainInputError(str(exc)) from None
     if vec not in ("subproc", "dummy"):
         raise TrainInputError(f"--vec must be 'subproc' or 'dummy', got {vec!r}")
     for flag, value in (("--n-envs", n_envs), ("--checkpoint-every", checkpoint_every),
@@ -366,7 +369,7 @@ def main(argv: list[str] | None = None) -> int:
               eval_seeds=inputs.seeds(args.eval_seeds),
               resume=args.resume, tensorboard=args.tensorboard, progress_bar=not args.no_progress,
               torch_threads=args.torch_threads, max_minutes=args.max_minutes, command=command)  # fmt: skip
-    except TrainInputError as exc:
+    except (TrainInputError, ImportError) as exc:
         print(f"pdqp-train: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
