@@ -225,7 +225,7 @@ def _die_with_parent(parent: int) -> None:
 def _worker(conn: Any, parent: int) -> None:
     """A pool worker: runs the episodes the parent sends, one at a time, until it sends None."""
     _die_with_parent(parent)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group; the parent decides
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to act on (see _Worker)
     quiet_pybullet()
     conn.send(_READY)
     while True:
@@ -245,7 +245,15 @@ class _Worker:
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker, args=(child, os.getpid()), name="pdqp-eval worker",
                                    daemon=True)  # fmt: skip
-        self.process.start()
+        # Ctrl-C reaches the whole process group, a worker still importing included: it starts with
+        # SIGINT blocked (a signal mask is inherited through fork and exec), so only the parent acts.
+        mask = hasattr(signal, "pthread_sigmask")
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT}) if mask else None
+        try:
+            self.process.start()
+        finally:
+            if mask:
+                signal.pthread_sigmask(signal.SIG_SETMASK, previous)
         child.close()
         self.ready = False
         self.task: tuple[Episode, int, float] | None = None

@@ -58,3 +58,16 @@ def test_sigterm_and_ctrl_c_stop_the_sweep_cleanly(faulty_sweep, procs, how):
     run = json.loads((sweep.out / "sweep.json").read_text())["runs"][-1]
     assert run["interrupted"] == ("SIGTERM" if how == "SIGTERM" else "SIGINT")
     assert run["rows_after"] == len(rows)
+
+
+def test_ctrl_c_while_the_workers_start_prints_no_traceback(faulty_sweep, procs):
+    """A worker still importing when Ctrl-C reaches the process group ignores it; the parent stops it."""
+    sweep = faulty_sweep(ARGS)
+    assert procs.wait_until(lambda: len(sweep.workers()) >= 2, timeout=120), f"{sweep.proc.poll()=}"
+    assert sweep.rows() == 0  # the workers are still starting (importing pdqp_gym takes seconds)
+    os.killpg(sweep.proc.pid, signal.SIGINT)
+    code, _, err = sweep.wait(timeout=30)
+    assert code == 128 + signal.SIGINT
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "rerun the same command to resume" in err.strip().splitlines()[-1]
+    assert procs.wait_until(lambda: not procs.session(sweep.sid), timeout=EXIT_WITHIN)
