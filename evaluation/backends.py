@@ -296,7 +296,11 @@ class _Worker:
 
 
 def _pool(episodes: Sequence[Episode], workers: int, timeout: float | None) -> Iterator[Result]:
+    from multiprocessing import resource_tracker
+
     ctx = multiprocessing.get_context("spawn")  # no fork of a process that holds physics clients
+    # Start the tracker now: starting it unblocks SIGINT in this thread, which would undo _Worker's mask.
+    resource_tracker.ensure_running()
     queue = deque((ep, 1) for ep in episodes)
     pool = [_Worker(ctx) for _ in range(workers)]
     start_failures = 0
