@@ -82,20 +82,21 @@ def test_the_leaderboard_counts_timeouts_and_dead_workers_as_failures(faulty_run
 
 def test_leaderboard_statuses_from_rows():
     """Per status: counted in the episodes, never a success, excluded from the error means."""
-    base = {"controller": "pd", "gains": "default", "env": "pdqp_gym/CartPole-v0", "mass_scale": 1.0,
-            "limit_hit_fraction": 0.0, "delta_max": math.nan, "delta_steps": 0, "qp_us_median": math.nan,
-            "qp_us_p99": math.nan, "solver_fallbacks": 0, "max_error": 0.1, "final_error": 0.1}  # fmt: skip
-    rows = [
-        {**base, "seed": 0, "status": "ok", "success": True, "rmse": 0.05},
-        {**base, "seed": 1, "status": "ok", "success": True, "rmse": 0.07},
-        {**base, "seed": 2, "status": "timeout", "success": False, "rmse": math.nan},
-        {**base, "seed": 3, "status": "worker_died", "success": False, "rmse": 99.0},
-    ]
+    from pdqp_gym.evaluation import Episode
+    from pdqp_gym.evaluation.episode import unfinished
+
+    def row(seed, status, rmse):
+        base, _ = unfinished(Episode("pd", "pdqp_gym/CartPole-v0", 1.0, seed), status, "", 0.0)
+        ran = status == "ok"
+        return {**base, "success": ran, "rmse": rmse, "steps": 10 if ran else 0,
+                "termination_reason": "time_limit" if ran else status}  # fmt: skip
+
+    rows = [row(0, "ok", 0.05), row(1, "ok", 0.07), row(2, "timeout", math.nan), row(3, "worker_died", 99.0)]
     table = leaderboard.aggregate(pd.DataFrame(rows))
-    (row,) = table.to_dict("records")
-    assert row["episodes"] == 4 and row["errors"] == 2 and row["success_rate"] == 0.5
-    assert row["timeouts"] == 1 and row["workers_died"] == 1
-    np.testing.assert_allclose(row["rmse_mean"], 0.06, atol=1e-15)  # the two that ran
+    (agg,) = table.to_dict("records")
+    assert agg["episodes"] == 4 and agg["errors"] == 2 and agg["success_rate"] == 0.5
+    assert agg["timeouts"] == 1 and agg["workers_died"] == 1
+    np.testing.assert_allclose(agg["rmse_mean"], 0.06, atol=1e-15)  # the two that ran
 
 
 def test_the_serial_backend_times_out_a_hung_episode_too(tmp_path, monkeypatch):
