@@ -91,12 +91,27 @@ def parse_spec(spec: str) -> tuple[str, str | None, str | None]:
     return name, algo, (path or None)
 
 
+def env_name(env: Any) -> str:
+    """The env's registered id, or its class name when it was not made by ``gym.make``."""
+    spec = getattr(getattr(env, "unwrapped", env), "spec", None)
+    return spec.id if spec is not None else type(getattr(env, "unwrapped", env)).__name__
+
+
 def check_trained_for(meta: dict[str, Any], env: Any, path: Any) -> None:
     """``ValueError`` naming both sides unless ``env`` is what the agent in ``path`` was trained for.
 
     ``env`` is a pdqp_gym base env (the robot and its torque limits are checked) or a residual env
     (``pdqp_gym.wrappers.ResidualPDQP``: also its mode, its observation space and its action space).
+    The message ends with the env id the agent was trained on and this env's id.
     """
+    try:
+        _check_trained_for(meta, env, path)
+    except ValueError as exc:
+        raise ValueError(f"{exc} [trained on {meta.get('env_id', 'an unrecorded env')}; this env is "
+                         f"{env_name(env)}]") from None  # fmt: skip
+
+
+def _check_trained_for(meta: dict[str, Any], env: Any, path: Any) -> None:
     cfg = meta["wrapper"]
     base = getattr(env, "env", env) if callable(getattr(env, "config", None)) else env
     base = getattr(base, "unwrapped", base)
@@ -194,8 +209,10 @@ def make_controller(spec: str, env: Any, trust: bool = False):
             where = _layout_difference(saved_obs["names"], observation.names)
         else:
             where = f"scales {saved_obs['scales']} in training, {observation.scales.as_dict()} here"
+        trained_env = meta.get("env_id", "an unrecorded env")
         raise ValueError(f"{path} was trained on another observation layout than this env "
-                         f"({type(base).__name__}) gives: {where}; retrain it for this env")  # fmt: skip
+                         f"({type(base).__name__}) gives: {where}; retrain it for this env [trained on "
+                         f"{trained_env}; this env is {env_name(env)}]")  # fmt: skip
     if repr(observation.reference) != cfg["reference"]:
         warnings.warn(f"{path} was trained on reference {cfg['reference']}, the env tracks "
                       f"{observation.reference!r}", stacklevel=3)  # fmt: skip

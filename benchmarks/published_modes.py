@@ -35,10 +35,7 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
-import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -83,14 +80,7 @@ def train(runs_dir: Path) -> None:
         if (out / "config.json").is_file():
             cmd.append("--resume")
         out.parent.mkdir(parents=True, exist_ok=True)
-        load_before, start = ra.load_average(), time.perf_counter()
-        with out.with_suffix(".log").open("a") as log:
-            code = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
-        record = {"name": name, "command": " ".join(["pdqp-train", *cmd[4:]]), "exit_code": code,
-                  "wall_s": time.perf_counter() - start, "load_before": load_before,
-                  "load_after": ra.load_average()}  # fmt: skip
-        (out / "benchmark_run.json").write_text(json.dumps(record, indent=2) + "\n")
-        print(f"{name}: exit {code} after {record['wall_s']:.0f} s (load {record['load_after']})", flush=True)
+        ra.run_training(name, cmd, out, out.with_suffix(".log"))
 
 
 def controllers(runs_dir: Path, env) -> dict:
@@ -291,8 +281,6 @@ def plot_learning_curves(runs_dir: Path) -> None:
 def ship(runs_dir: Path) -> None:
     """Copy the runs whose summary says ``beats_mf_pdqp`` (:data:`SHIP_RULE`) into agents/data/cartpole/,
     with their portable export and the record of how they were made."""
-    from pdqp_gym.agents import metadata
-    from pdqp_gym.agents.export import export_file
 
     rows = []
     with (FIGURES / "published_modes_cartpole_episodes.csv").open() as f:
@@ -307,18 +295,7 @@ def ship(runs_dir: Path) -> None:
         if not s["beats_mf_pdqp"]:
             print(f"{name}: does not meet '{SHIP_RULE}'; not shipped")
             continue
-        dest = ra.DATA / "cartpole" / f"{name}.zip"
-        shutil.copyfile(src, dest)
-        export_file(dest)
-        meta = metadata.read(src)
-        bench = runs_dir / name / "benchmark_run.json"
-        load = json.loads(bench.read_text())["load_before"] if bench.is_file() else "unknown"
-        entry = {"name": name, "robot": "cartpole", "mode": meta["wrapper"]["mode"],
-                 "command": meta["command"], "seed": meta["seed"], "env_steps": meta["timesteps"],
-                 "train_wall_s": round(meta["train_wall_s"], 1), "load_before": load,
-                 "bytes": src.stat().st_size}  # fmt: skip
-        dest.with_suffix(".json").write_text(json.dumps(entry, indent=2) + "\n")
-        print(f"shipped {name} ({entry['bytes'] / 1024:.0f} KiB)")
+        ra.ship_agent(name, src, "cartpole", runs_dir)
     ra.write_data_readme()
 
 

@@ -30,6 +30,7 @@ import csv
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -110,16 +111,54 @@ def train(robot: str, runs_dir: Path, only: list[str] | None) -> None:
         if (out / "config.json").is_file():
             cmd.append("--resume")
         out.mkdir(parents=True, exist_ok=True)
-        load_before = load_average()
-        start = time.perf_counter()
-        print(f"{name}: {' '.join(cmd[3:])}  (load {load_before})", flush=True)
-        with (out / "train.log").open("a") as log:
-            code = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
-        record = {"name": name, "command": " ".join(["pdqp-train", *cmd[4:]]), "exit_code": code,
-                  "wall_s": time.perf_counter() - start, "load_before": load_before,
-                  "load_after": load_average(), "cpus": os.cpu_count()}  # fmt: skip
-        (out / "benchmark_run.json").write_text(json.dumps(record, indent=2) + "\n")
-        print(f"{name}: exit {code} after {record['wall_s']:.0f} s (load {record['load_after']})", flush=True)
+        print(f"{name}: {' '.join(cmd[3:])}  (load {load_average()})", flush=True)
+        run_training(name, cmd, out, out / "train.log")
+
+
+def pending(name: str, out: Path, cmd: list[str]) -> list[str] | None:
+    """``cmd`` with ``--out out`` (and ``--resume`` after an interrupted run), or None when ``out``
+    holds a finished model already."""
+    if (out / "model.zip").is_file():
+        print(f"{name}: done already ({out / 'model.zip'})")
+        return None
+    cmd = [*cmd, "--out", str(out)]
+    return [*cmd, "--resume"] if (out / "config.json").is_file() else cmd
+
+
+def ship_agent(name: str, src: Path, robot: str, runs_dir: Path) -> dict:
+    """Copy the model ``src`` of run ``name`` to ``agents/data/<robot>/<name>.zip``, export it (numpy),
+    and write the record of how it was made beside it (``<name>.json``)."""
+    from pdqp_gym.agents import metadata
+    from pdqp_gym.agents.export import export_file
+
+    dest = DATA / robot / f"{name}.zip"
+    shutil.copyfile(src, dest)
+    export_file(dest)
+    meta = metadata.read(src)
+    bench = runs_dir / name / "benchmark_run.json"
+    load = json.loads(bench.read_text())["load_before"] if bench.is_file() else "unknown"
+    entry = {"name": name, "robot": robot, "mode": meta["wrapper"]["mode"], "command": meta["command"],
+             "seed": meta["seed"], "env_steps": meta["timesteps"],
+             "train_wall_s": round(meta["train_wall_s"], 1), "load_before": load,
+             "bytes": src.stat().st_size}  # fmt: skip
+    dest.with_suffix(".json").write_text(json.dumps(entry, indent=2) + "\n")
+    print(f"shipped {name} ({entry['bytes'] / 1024:.0f} KiB)")
+    return entry
+
+
+def run_training(name: str, cmd: list[str], out: Path, log_path: Path) -> dict:
+    """Run ``cmd`` (``nice -n 10 pdqp-train ...``) with its output in ``log_path``; write and return the
+    record of the run (``out/benchmark_run.json``: command, exit code, wall time, load before and after)."""
+    load_before = load_average()
+    start = time.perf_counter()
+    with log_path.open("a") as log:
+        code = subprocess.call(cmd, stdout=log, stderr=subprocess.STDOUT)
+    record = {"name": name, "command": " ".join(["pdqp-train", *cmd[4:]]), "exit_code": code,
+              "wall_s": time.perf_counter() - start, "load_before": load_before,
+              "load_after": load_average(), "cpus": os.cpu_count()}  # fmt: skip
+    (out / "benchmark_run.json").write_text(json.dumps(record, indent=2) + "\n")
+    print(f"{name}: exit {code} after {record['wall_s']:.0f} s (load {record['load_after']})", flush=True)
+    return record
 
 
 # ---------------------------------------------------------------------- evaluate

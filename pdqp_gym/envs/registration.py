@@ -22,6 +22,8 @@ ENV_IDS = {
 RESIDUAL_ENV_IDS = {
     "pdqp_gym/CartPoleTrackResidual-v0": "pdqp_gym.wrappers.registration:cartpole_track_residual",
     "pdqp_gym/Biped5StepResidual-v0": "pdqp_gym.wrappers.registration:biped5_step_residual",
+    "pdqp_gym/Biped5StepResidual-v1": "pdqp_gym.wrappers.registration:biped5_step_residual_v1",
+    "pdqp_gym/Biped5WalkResidual-v0": "pdqp_gym.wrappers.registration:biped5_walk_residual",
     "pdqp_gym/ArmTrackResidual-v0": "pdqp_gym.wrappers.registration:arm_track_residual",
 }
 """The residual RL views (``pdqp_gym.wrappers.ResidualPDQP``): normalised actions at 50 Hz on the PD-QP."""
@@ -29,6 +31,8 @@ RESIDUAL_ENV_IDS = {
 RESIDUAL_VECTOR_ENTRY_POINTS = {
     "pdqp_gym/CartPoleTrackResidual-v0": "pdqp_gym.wrappers.registration:cartpole_track_residual_vector",
     "pdqp_gym/Biped5StepResidual-v0": "pdqp_gym.wrappers.registration:biped5_step_residual_vector",
+    "pdqp_gym/Biped5StepResidual-v1": "pdqp_gym.wrappers.registration:biped5_step_residual_v1_vector",
+    "pdqp_gym/Biped5WalkResidual-v0": "pdqp_gym.wrappers.registration:biped5_walk_residual_vector",
     "pdqp_gym/ArmTrackResidual-v0": "pdqp_gym.wrappers.registration:arm_track_residual_vector",
 }
 """Their native vector envs (``pdqp_gym.wrappers.ResidualPDQPVectorEnv``: the PD-QP batched)."""

@@ -21,6 +21,15 @@ every entry divided by the scale in brackets and clipped to ±``OBS_CLIP``:
 | t / horizon (1)              | phase of the episode, 0 → 1                      | 1                   |
 | previous action (m)          | the agent's last normalised action, in [-1, 1]   | 1                   |
 
+**On the step clock** (a walking biped: the model-free PD-QP's ``clock``, a
+:class:`pdqp_gym.references.step_clock.StepClock`), the reference is evaluated at t_step, the time since
+the current step began, as the PD-QP evaluates it, and two entries come before the phase:
+``step_phase`` = t_step / T (T the gait's step duration) and ``stance`` = +1 while the stance leg is
+the one that stood at the reset (an even number of steps on the clock), −1 for the other leg. The
+clock is the controller's own state: the observation calls it on the state it observes, which is the
+state of the controller's next call, so both see the same t_step (``StepClock`` is idempotent at a
+repeated (t, q)).
+
 Default previews: Δ = (0.02, 0.1) s, one agent period at 50 Hz and five. The scales and any
 task-specific entries (the biped adds its output error y, ẏ of (39)) are facts of the env class:
 ``residual_scales``, ``residual_feature_names`` and ``residual_features`` (:func:`observation_for`).
@@ -56,6 +65,10 @@ class ResidualObservation:
         scales: the divisors (module table).
         extra: optional ``(names, fn)``, ``fn(t, q, qd) -> sequence of floats`` already scaled,
             appended before the phase entry (the biped's outputs).
+        clock: optional step clock (``clock(t, q) -> t_step`` [s] with a ``steps`` count): the
+            reference is evaluated at t_step and ``step_phase``, ``stance`` are appended (module
+            docstring).
+        step_duration: T [s] of ``step_phase`` = t_step / T (needed with ``clock``).
     """
 
     reference: Any
@@ -66,6 +79,8 @@ class ResidualObservation:
     previews: Sequence[float] = (0.02, 0.1)
     scales: ObservationScales = field(default_factory=ObservationScales)
     extra: tuple[list[str], Callable[[float, list[float], list[float]], Sequence[float]]] | None = None
+    clock: Any = None
+    step_duration: float | None = None
 
     def __post_init__(self) -> None:
         self.indices = list(range(self.n)) if self.indices is None else [int(i) for i in self.indices]
@@ -77,6 +92,11 @@ class ResidualObservation:
             raise ValueError(f"previews must be > 0 [s], got {self.previews}")
         if not (math.isfinite(self.horizon) and self.horizon > 0):
             raise ValueError(f"horizon must be > 0 [s], got {self.horizon!r}")
+        if self.clock is not None:
+            T = self.step_duration
+            if T is None or not (math.isfinite(T) and T > 0):
+                raise ValueError(f"a step clock needs step_duration > 0 [s], got {T!r}")
+            self.step_duration = float(T)
         self._names = self._make_names()
         self.space = spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(len(self._names),), dtype=np.float32)
 
@@ -94,6 +114,8 @@ class ResidualObservation:
             names += [f"qdd_d{i}@{d:g}" for i in self.indices]
         if self.extra is not None:
             names += list(self.extra[0])
+        if self.clock is not None:
+            names += ["step_phase", "stance"]
         names += ["phase"] + [f"prev_action{j}" for j in range(self.m)]
         return names
 
@@ -102,18 +124,22 @@ class ResidualObservation:
         q = [float(v) for v in q]
         qd = [float(v) for v in qd]
         s = self.scales
-        q_d, v_d, a_d = self.reference.evaluate(t)
+        clock = self.clock
+        t_ref = t if clock is None else clock(t, q)
+        q_d, v_d, a_d = self.reference.evaluate(t_ref)
         idx = self.indices
         out = [v / s.q for v in q] + [v / s.qd for v in qd]
         out += [(q[i] - r) / s.error for i, r in zip(idx, q_d)]
         out += [(qd[i] - r) / s.error_rate for i, r in zip(idx, v_d)]
         out += [a / s.ref_acc for a in a_d]
         for d in self.previews:
-            p_ahead, v_ahead, a_ahead = self.reference.evaluate(t + d)
+            p_ahead, v_ahead, a_ahead = self.reference.evaluate(t_ref + d)
             out += [(pa - p) / s.ref_pos for pa, p in zip(p_ahead, q_d)]
             out += [v / s.ref_vel for v in v_ahead] + [a / s.ref_acc for a in a_ahead]
         if self.extra is not None:
             out += [float(v) for v in self.extra[1](t, q, qd)]
+        if clock is not None:
+            out += [t_ref / self.step_duration, 1.0 if clock.steps % 2 == 0 else -1.0]
         out.append(t / self.horizon)
         out += [float(v) for v in prev_action]
         obs = np.clip(np.array(out, dtype=np.float64), -OBS_CLIP, OBS_CLIP)
@@ -125,13 +151,16 @@ class ResidualObservation:
 
     def config(self) -> dict[str, Any]:
         """What defines this observation (saved with a trained agent and checked at load)."""
-        return {
+        out = {
             "indices": self.indices,
             "previews": self.previews,
             "scales": self.scales.as_dict(),
             "horizon": self.horizon,
             "names": self.names,
         }
+        if self.clock is not None:
+            out["step_duration"] = self.step_duration
+        return out
 
 
 def tracked_reference(controller: Any, base: Any) -> tuple[Any, list[int] | None]:
@@ -160,7 +189,10 @@ def observation_for(
     reference, indices = tracked_reference(controller, base)
     names = tuple(base.residual_feature_names)
     m = base.m if action_dim is None else int(action_dim)
+    clock = getattr(controller, "clock", None)
+    T = float(controller.reference.duration) if clock is not None else None
     return ResidualObservation(
         reference=reference, n=base.n, m=m, horizon=base.horizon, indices=indices, previews=previews,
         scales=base.residual_scales, extra=(list(names), base.residual_features) if names else None,
+        clock=clock, step_duration=T,
     )  # fmt: skip

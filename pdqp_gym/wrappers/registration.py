@@ -50,6 +50,18 @@ def biped5_step_residual(**kwargs: Any) -> ResidualPDQP:
     return make_residual_env("pdqp_gym/Biped5Step-v1", **kwargs)
 
 
+def biped5_step_residual_v1(**kwargs: Any) -> ResidualPDQP:
+    """``pdqp_gym/Biped5StepResidual-v1``: the honest one step ``Biped5Step-v2`` under :class:`ResidualPDQP`
+    (contact that cannot pull, finite friction, the step's success conditions: the base env's, unchanged)."""
+    return make_residual_env("pdqp_gym/Biped5Step-v2", **kwargs)
+
+
+def biped5_walk_residual(**kwargs: Any) -> ResidualPDQP:
+    """``pdqp_gym/Biped5WalkResidual-v0``: ``Biped5Walk-v0`` (floating base, PyBullet contact) under
+    :class:`ResidualPDQP`; the model-free PD-QP and the observation run on the step clock."""
+    return make_residual_env("pdqp_gym/Biped5Walk-v0", **kwargs)
+
+
 ARM_RESIDUAL_DEFAULTS = {"mass_scale": 1.0, "payload_mass": (0.0, 3.0)}
 """The arm's residual id trains on the arm's own model error: a payload drawn from U(0, 3) kg at each reset,
 the arm's inertia nominal (at mass scale 3 the arm cannot hold itself up: joint 2 would need 192 % of its
@@ -73,6 +85,20 @@ def biped5_step_residual_vector(num_envs: int = 1, **kwargs: Any) -> Any:
     from pdqp_gym.wrappers.residual_vector import make_residual_vector
 
     return make_residual_vector("pdqp_gym/Biped5Step-v1", num_envs, **kwargs)
+
+
+def biped5_step_residual_v1_vector(num_envs: int = 1, **kwargs: Any) -> Any:
+    """The native vector env of ``pdqp_gym/Biped5StepResidual-v1`` (``ResidualPDQPVectorEnv``)."""
+    from pdqp_gym.wrappers.residual_vector import make_residual_vector
+
+    return make_residual_vector("pdqp_gym/Biped5Step-v2", num_envs, **kwargs)
+
+
+def biped5_walk_residual_vector(num_envs: int = 1, **kwargs: Any) -> Any:
+    """The native vector env of ``pdqp_gym/Biped5WalkResidual-v0`` (``ResidualPDQPVectorEnv``)."""
+    from pdqp_gym.wrappers.residual_vector import make_residual_vector
+
+    return make_residual_vector("pdqp_gym/Biped5Walk-v0", num_envs, **kwargs)
 
 
 def arm_track_residual_vector(num_envs: int = 1, **kwargs: Any) -> Any:

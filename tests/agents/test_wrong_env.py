@@ -48,3 +48,23 @@ def test_the_env_it_was_trained_in_loads_and_runs(envs):
     obs, info = env.reset(seed=0)
     u = ctrl(info["t"], info["q"], info["qd"])
     assert u.shape == (2,) and ctrl.mode == "reference"
+
+
+V1_AGENT = f"residual:{shipped_path('residual_ppo', 'biped5')}"
+"""The biped agent trained on ``Biped5StepResidual-v0`` (the lenient ``Biped5Step-v1``)."""
+
+
+TRAINED_ON = r"\[trained on pdqp_gym/Biped5StepResidual-v0; this env is "
+SHAPES = r"observation of shape \(59,\); this env's observation space has shape \(61,\) "
+LAYOUTS = r"another observation layout .* entry 54 is 'phase' in training, 'step_phase' here.*"
+
+
+@pytest.mark.parametrize(
+    "env_id, expected",
+    [("pdqp_gym/Biped5StepResidual-v1", SHAPES), ("pdqp_gym/Biped5WalkResidual-v0", SHAPES),
+     ("pdqp_gym/Biped5Step-v2", LAYOUTS), ("pdqp_gym/Biped5Walk-v0", LAYOUTS)],
+)  # fmt: skip
+def test_v1_biped_agent_on_the_honest_bipeds_names_both_envs(envs, env_id, expected):
+    """The residual views: the observation shapes differ; the base envs: the layouts (the step clock)."""
+    with pytest.raises(ValueError, match=expected + TRAINED_ON + env_id + r"\]"):
+        make_controller(V1_AGENT, envs(env_id))

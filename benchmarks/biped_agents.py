@@ -1,0 +1,305 @@
+"""Residual PPO on the honest bipeds: the walk (``Biped5WalkResidual-v0``) and one step
+(``Biped5StepResidual-v1``).
+
+    python benchmarks/biped_agents.py train [--only NAME ...]   # pdqp-train runs, one after the other
+    python benchmarks/biped_agents.py evaluate [--only walk|step]  # held-out seeds, tables, goals
+    python benchmarks/biped_agents.py ship                      # the runs that meet their SHIP_RULE
+
+**Protocol, fixed before any result was looked at** (docs/residual_agents.md, "Round two on the honest
+biped"). Runs (:data:`RUNS`): PPO with the documented defaults (``pdqp_gym.agents.algorithms``: 64×64
+MLPs, n_steps 1024, batch 256, 10 epochs, γ = 0.98, λ = 0.95, lr 3e-4, clip 0.2, log σ₀ = −1), mode
+``reference`` on the model-free PD-QP (its documented defaults, on the step clock), seed 0, one env
+(``--n-envs 1 --vec dummy --torch-threads 1``), mass scale ~ U(1, 3) per episode (the residual ids'
+default), 50 Hz agent, tracking reward of the residual view (σ = 0.1 rad), learning-curve seeds
+9000–9003. The step budget was chosen from the measured agent steps/s so that one run takes ≤ 25 min
+on the shared 2 cores; ``--max-minutes 25`` stops a run that would take longer (its metadata then
+says how many steps it took).
+
+- ``residual_ppo_walk``: ``pdqp_gym/Biped5WalkResidual-v0``, 200 000 env steps.
+- ``residual_ppo_step_v2``: ``pdqp_gym/Biped5StepResidual-v1``, 100 000 env steps.
+
+``evaluate`` runs, in the harness's loop (the controller at every physics step of the base env, the
+same loop as ``benchmarks/residual_agents.py``), ``mf_pdqp``, ``mb_pdqp`` and the runs on
+
+- **test**: seeds 10000–10029, never used in training, mass scale of seed s =
+  ``numpy.random.default_rng(s).uniform(1, 3)``;
+- **outside**: mass scales 0.5 and 3.5 on seeds 10000–10004.
+
+Per episode: how it ended, steps walked (``steps_completed``; 1 for a completed one step), the per-step
+output RMSE (the mean of the env's ``step_rmse`` over the completed steps), the episode's output RMSE,
+the contact violations (the walk's ``contact_violations``: physics steps with the stance foot in the air
+or sliding; the one step's: the episode ended as ``"liftoff"`` or ``"slip"``), the limit joint-steps (Σ
+over physics steps of the inputs at their limit, the harness's ``limit_hits``) and the physics steps.
+
+The goals of the walk (the issue's, on the test split), each met or missed:
+
+- (a) the agent walks at least as many steps as ``mb_pdqp`` on every test seed;
+- (b) its mean per-step output RMSE is ≥ 30 % lower than ``mf_pdqp``'s;
+- (c) its total contact violations and its total limit joint-steps are no more than ``mf_pdqp``'s.
+
+**Ship rule** (:data:`SHIP_RULE`): the walk agent ships if (a), (b) and (c) are met; the one-step agent
+ships if, on the test split, it completes at least as many steps as ``mf_pdqp``, has a lower mean output
+RMSE, and no more contact violations and limit joint-steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import residual_agents as ra  # noqa: E402  (load_average, ci95, the held-out seeds, write_data_readme)
+
+FIGURES = ROOT / "docs" / "figures"
+COMMON = ["--algo", "ppo", "--mode", "reference", "--seed", "0", "--n-envs", "1", "--vec", "dummy",
+          "--torch-threads", "1", "--max-minutes", "25", "--eval-every", "20000",
+          "--no-progress"]  # fmt: skip
+RUNS = {
+    "residual_ppo_walk": ("walk", ["--env", "pdqp_gym/Biped5WalkResidual-v0", "--steps", "200000"]),
+    "residual_ppo_step_v2": ("step", ["--env", "pdqp_gym/Biped5StepResidual-v1", "--steps", "100000"]),
+}
+"""name -> (task, the flags that differ from :data:`COMMON`)."""
+BASE_ENVS = {"walk": "pdqp_gym/Biped5Walk-v0", "step": "pdqp_gym/Biped5Step-v2"}
+CONTROLLERS = ["mf_pdqp", "mb_pdqp"]
+TEST_SEEDS = ra.TEST_SEEDS
+OUTSIDE = {"mass_scales": [0.5, 3.5], "seeds": list(range(10000, 10005))}
+SHIP_RULE = {
+    "walk": "goals (a), (b) and (c) met on the test split",
+    "step": "on the test split: at least as many completed steps as mf_pdqp, a lower mean output RMSE, "
+    "no more contact violations and limit joint-steps",
+}
+
+
+def train(runs_dir: Path, only: list[str] | None) -> None:
+    exe = Path(sys.executable).with_name("pdqp-train")
+    for name, (_, flags) in RUNS.items():
+        if only and name not in only:
+            continue
+        out = runs_dir / name
+        cmd = ra.pending(name, out, ["nice", "-n", "10", str(exe), *flags, *COMMON])
+        if cmd is None:
+            continue
+        out.parent.mkdir(parents=True, exist_ok=True)
+        ra.run_training(name, cmd, out, out.with_suffix(".log"))
+
+
+def episode(ctrl, task: str, mass_scale: float, seed: int) -> dict:
+    """The harness's loop on the base env of ``task``: ctrl at every physics step; the module's metrics."""
+    import gymnasium as gym
+
+    env = gym.make(BASE_ENVS[task], mass_scale=mass_scale, disable_env_checker=True)
+    try:
+        _, info = env.reset(seed=seed)
+        ctrl.reset()
+        sq, n, hits = 0.0, 0, 0
+        while True:
+            u = ctrl(info["t"], info["q"], info["qd"])
+            _, _, terminated, truncated, info = env.step(u)
+            e2 = float(info["error"] @ info["error"])
+            if math.isfinite(e2):
+                sq, n = sq + e2, n + 1
+            hits += int(info["limit_hit"].sum())
+            if terminated or truncated:
+                break
+    finally:
+        env.close()
+    reason = info["termination_reason"]
+    if task == "walk":
+        steps, step_rmse = int(info["steps_completed"]), list(info["step_rmse"])
+        violations = int(info["contact_violations"])
+    else:
+        steps = int(reason == "step_complete")
+        step_rmse = [math.sqrt(sq / n)] if steps else []
+        violations = int(reason in ("liftoff", "slip"))
+    return {"end": reason, "steps": steps, "t_end": round(float(info["t"]), 3),
+            "step_rmse_mean": float(np.mean(step_rmse)) if step_rmse else math.nan,
+            "rmse": math.sqrt(sq / n) if n else math.nan, "contact_violations": violations,
+            "limit_hits": hits, "physics_steps": n}  # fmt: skip
+
+
+def cases() -> list[tuple[str, float, int]]:
+    """(split, mass scale, seed) of the protocol (module docstring)."""
+    out = [("test", float(np.random.default_rng(s).uniform(1.0, 3.0)), s) for s in TEST_SEEDS]
+    return out + [("outside", m, s) for m in OUTSIDE["mass_scales"] for s in OUTSIDE["seeds"]]
+
+
+def controllers(task: str, runs_dir: Path) -> dict:
+    import gymnasium as gym
+
+    from pdqp_gym import baselines
+    from pdqp_gym.agents import make_controller
+
+    env = gym.make(BASE_ENVS[task])
+    out = {name: baselines.make(name, env) for name in CONTROLLERS}
+    for name, (run_task, _) in RUNS.items():
+        path = runs_dir / name / "model.zip"
+        if run_task != task:
+            continue
+        if path.is_file():
+            out[name] = make_controller(f"residual_ppo:{path}", env)
+        else:
+            print(f"{name}: no model at {path}; skipped (run `train` first)")
+    env.close()
+    return out
+
+
+def summarize(rows: list[dict]) -> list[dict]:
+    """Per controller and split: steps, per-step RMSE, contact violations, limit hits, and the goals."""
+    keyed = {(r["controller"], r["split"], r["mass_scale"], r["seed"]): r for r in rows}
+    out = []
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        for split in ("test", "outside"):
+            mine = [r for r in rows if r["controller"] == name and r["split"] == split]
+            if not mine:
+                continue
+            mf = [keyed[("mf_pdqp", split, r["mass_scale"], r["seed"])] for r in mine]
+            mb = [keyed[("mb_pdqp", split, r["mass_scale"], r["seed"])] for r in mine]
+            steps = np.array([r["steps"] for r in mine], dtype=float)
+            step_rmse = np.array([r["step_rmse_mean"] for r in mine], dtype=float)
+            mf_step_rmse = float(np.nanmean([r["step_rmse_mean"] for r in mf]))
+            physics = sum(r["physics_steps"] for r in mine)
+            s = {
+                "controller": name, "split": split, "episodes": len(mine),
+                "steps_mean": float(steps.mean()), "steps_min": int(steps.min()),
+                "successes": sum(r["end"] in ("walked", "step_complete") for r in mine),
+                "step_rmse_mean": float(np.nanmean(step_rmse)), "step_rmse_ci95": ra.ci95(step_rmse),
+                "rmse_mean": float(np.nanmean([r["rmse"] for r in mine])),
+                "contact_violations": sum(r["contact_violations"] for r in mine),
+                "limit_hits": sum(r["limit_hits"] for r in mine), "physics_steps": physics,
+                "goal_a": all(r["steps"] >= b["steps"] for r, b in zip(mine, mb)),
+                "step_rmse_change": float(np.nanmean(step_rmse)) / mf_step_rmse - 1.0,
+            }  # fmt: skip
+            s["goal_b"] = s["step_rmse_change"] <= -0.30
+            s["goal_c"] = (s["contact_violations"] <= sum(r["contact_violations"] for r in mf)
+                           and s["limit_hits"] <= sum(r["limit_hits"] for r in mf))  # fmt: skip
+            s["ship_step"] = (s["successes"] >= sum(r["end"] == "step_complete" for r in mf) and s["goal_c"]
+                              and s["rmse_mean"] < float(np.nanmean([r["rmse"] for r in mf])))  # fmt: skip
+            out.append(s)
+    return out
+
+
+def markdown(summary: list[dict]) -> str:
+    def yes(v: bool) -> str:
+        return "met" if v else "missed"
+
+    lines = [
+        "| controller | split | episodes | steps mean (min) | successes | per-step output RMSE ± 95% CI | "
+        "change vs mf_pdqp | episode RMSE | contact violations | limit joint-steps | physics steps | "
+        "(a) | (b) | (c) |",
+        "|" + "---|" * 14,
+    ]
+    for s in summary:
+        lines.append(
+            f"| {s['controller']} | {s['split']} | {s['episodes']} | "
+            f"{s['steps_mean']:.1f} ({s['steps_min']}) | "
+            f"{s['successes']}/{s['episodes']} | {s['step_rmse_mean']:.4f} ± {s['step_rmse_ci95']:.4f} | "
+            f"{100 * s['step_rmse_change']:+.1f}% | {s['rmse_mean']:.4f} | {s['contact_violations']} | "
+            f"{s['limit_hits']} | {s['physics_steps']} | {yes(s['goal_a'])} | {yes(s['goal_b'])} | "
+            f"{yes(s['goal_c'])} |"
+        )
+    return "\n".join(lines)
+
+
+def evaluate(runs_dir: Path, only: list[str] | None) -> None:
+    import pdqp_gym  # noqa: F401
+
+    for task in ("walk", "step"):
+        if only and task not in only:
+            continue
+        ctrls = controllers(task, runs_dir)
+        rows, start = [], time.perf_counter()
+        for name, ctrl in ctrls.items():
+            for split, mass, seed in cases():
+                rows.append({"controller": name, "split": split, "mass_scale": mass, "seed": seed,
+                             **episode(ctrl, task, mass, seed)})  # fmt: skip
+            print(f"{task}: evaluated {name} ({time.perf_counter() - start:.0f} s, load {ra.load_average()})",
+                  flush=True)  # fmt: skip
+        prefix = FIGURES / f"biped_agents_{task}"
+        with prefix.with_name(prefix.name + "_episodes.csv").open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        table = markdown(summarize(rows)) + "\n\n" + training_record(task, runs_dir)
+        prefix.with_name(prefix.name + "_summary.md").write_text(table + "\n")
+        print(table)
+
+
+def training_record(task: str, runs_dir: Path) -> str:
+    """Each run's steps, wall time and load, and its training episodes from the SB3 Monitor: how many, and
+    how they ended early (not the task done: the Monitor keeps returns and lengths, not the reason)."""
+    lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
+             "episodes | mean episode length [agent steps] |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, (run_task, _) in RUNS.items():
+        out = runs_dir / name
+        if run_task != task or not (out / "model.zip").is_file():
+            continue
+        from pdqp_gym.agents import metadata
+
+        meta = metadata.read(out / "model.zip")
+        bench = (
+            json.loads((out / "benchmark_run.json").read_text())
+            if (out / "benchmark_run.json").is_file()
+            else {}
+        )
+        lengths = []
+        for path in sorted((out / "monitor").glob("*/*.monitor.csv")):
+            with path.open() as f:
+                next(f)
+                lengths += [int(r["l"]) for r in csv.DictReader(f)]
+        lines.append(f"| {name} | {meta['timesteps']} | {meta['train_wall_s']:.1f} | "
+                     f"{bench.get('wall_s', math.nan):.0f} | {bench.get('load_before', '?')} → "
+                     f"{bench.get('load_after', '?')} | {len(lengths)} | "
+                     f"{np.mean(lengths) if lengths else math.nan:.1f} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def ship(runs_dir: Path) -> None:
+    """Copy the runs that meet :data:`SHIP_RULE` into agents/data/biped5/ with their portable export and
+    the record of how they were made."""
+
+    for name, (task, _) in RUNS.items():
+        path = FIGURES / f"biped_agents_{task}_episodes.csv"
+        src = runs_dir / name / "model.zip"
+        if not path.is_file() or not src.is_file():
+            print(f"{name}: not evaluated; not shipped")
+            continue
+        with path.open() as f:
+            rows = [ra._typed(r) for r in csv.DictReader(f)]
+        summary = {(s["controller"], s["split"]): s for s in summarize(rows)}
+        s = summary.get((name, "test"))
+        ok = s is not None and (
+            s["goal_a"] and s["goal_b"] and s["goal_c"] if task == "walk" else s["ship_step"]
+        )
+        if not ok:
+            print(f"{name}: does not meet '{SHIP_RULE[task]}'; not shipped")
+            continue
+        ra.ship_agent(name, src, "biped5", runs_dir)
+    ra.write_data_readme()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("command", choices=("train", "evaluate", "ship"))
+    parser.add_argument("--runs", default=str(ROOT / "runs" / "bipedrl"), help="run folders")
+    parser.add_argument("--only", nargs="*", help="only these runs (train) or tasks (evaluate: walk, step)")
+    args = parser.parse_args()
+    runs_dir = Path(args.runs)
+    if args.command == "train":
+        train(runs_dir, args.only)
+    elif args.command == "evaluate":
+        evaluate(runs_dir, args.only)
+    else:
+        ship(runs_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
