@@ -143,3 +143,44 @@ def test_walk_native_vector_env_steps_each_robot_on_its_own_clock():
         np.testing.assert_array_equal(obs[1], obs1)
     finally:
         vec.close()
+
+
+def test_a_walk_agent_as_a_controller_reproduces_its_training_env_bit_for_bit(tmp_path):
+    """A barely trained PPO agent (residuals small but not zero) through three touchdowns: the harness's
+    loop on ``Biped5Walk-v0`` (controller and observation on their own step clock) and the residual env
+    agree bit for bit, and loading it on another biped env names both envs."""
+    from pdqp_gym.agents import make_controller
+    from pdqp_gym.agents.train import train
+
+    kwargs = {"target_steps": 3}
+    path = train(env_id=WALK_ID, algo="ppo", total_timesteps=128, seed=1, out=tmp_path / "walk", n_envs=1,
+                 vec="dummy", hyperparams={"n_steps": 128, "batch_size": 64, "n_epochs": 1},
+                 env_kwargs=kwargs, eval_every=10_000, eval_seeds=(9000,), progress_bar=False)  # fmt: skip
+    base = gym.make("pdqp_gym/Biped5Walk-v0", mass_scale=1.0, **kwargs)
+    ctrl = make_controller(f"residual_ppo:{path}", base)
+    env = gym.make(WALK_ID, mass_scale=1.0, **kwargs).unwrapped
+    obs, _ = env.reset(seed=4)
+    wrapper_q = []
+    while True:
+        action, _ = ctrl.policy.predict(obs, deterministic=True)
+        obs, _, terminated, truncated, info = env.step(action)
+        wrapper_q.append(info["q"].copy())
+        if terminated or truncated:
+            break
+    env.close()
+    _, info = base.reset(seed=4)
+    ctrl.reset()
+    qs = []
+    while True:
+        _, _, terminated, truncated, info = base.step(ctrl(info["t"], info["q"], info["qd"]))
+        qs.append(info["q"].copy())
+        if terminated or truncated:
+            break
+    base.close()
+    k = len(qs) // 20
+    np.testing.assert_array_equal(np.array(qs)[19::20][:k], np.array(wrapper_q)[:k])
+    np.testing.assert_array_equal(qs[-1], wrapper_q[-1])
+    assert info["steps_completed"] >= 1 and np.any(np.abs(ctrl.diagnostics.residual) > 0)
+    with pytest.raises(ValueError, match=r"\[trained on pdqp_gym/Biped5WalkResidual-v0; this env is "
+                       r"pdqp_gym/CartPoleTrack-v0\]"):  # fmt: skip
+        make_controller(f"residual_ppo:{path}", gym.make("pdqp_gym/CartPoleTrack-v0"))
