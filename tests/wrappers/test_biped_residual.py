@@ -94,9 +94,13 @@ def test_info_counts_contact_violations_limit_hits_and_the_safety_cost(make, env
     env = make(env_id, mass_scale=2.5)
     env.reset(seed=3)
     total_cost = 0.0
+    terms = ("tracking", "clf_value", "clf_decrease", "limit", "action_rate", "failure", "success")
     while True:
-        _, _, terminated, truncated, info = env.step(np.ones(4, dtype=np.float32))
+        _, reward, terminated, truncated, info = env.step(np.ones(4, dtype=np.float32))
         total_cost += info["cost"]
+        # The reward is the view's own terms: the base env's step bonus (base_reward_step) and its contact
+        # are not paid, so neither a touchdown nor a flight earns anything by itself.
+        np.testing.assert_allclose(reward, sum(info[f"reward_{k}"] for k in terms), atol=1e-12)
         assert 0 <= info["limit_hit_steps"] <= info["substeps"]
         if terminated or truncated:
             break
