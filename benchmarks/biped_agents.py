@@ -50,6 +50,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -115,14 +116,20 @@ def episode(ctrl, task: str, mass_scale: float, seed: int) -> dict:
     if task == "walk":
         steps, step_rmse = int(info["steps_completed"]), list(info["step_rmse"])
         violations = int(info["contact_violations"])
+        lengths, durations = list(info["step_lengths"]), list(info["step_durations"])
     else:
         steps = int(reason == "step_complete")
         step_rmse = [math.sqrt(sq / n)] if steps else []
         violations = int(reason in ("liftoff", "slip"))
+        touchdown = info.get("touchdown") if steps else None
+        lengths = [touchdown["step_length"]] if touchdown else []
+        durations = [touchdown["t"]] if touchdown else []
     return {"end": reason, "steps": steps, "t_end": round(float(info["t"]), 3),
             "step_rmse_mean": float(np.mean(step_rmse)) if step_rmse else math.nan,
             "rmse": math.sqrt(sq / n) if n else math.nan, "contact_violations": violations,
-            "limit_hits": hits, "physics_steps": n}  # fmt: skip
+            "limit_hits": hits, "physics_steps": n,
+            "step_length_mean": float(np.mean(lengths)) if lengths else math.nan,
+            "step_duration_mean": float(np.mean(durations)) if durations else math.nan}  # fmt: skip
 
 
 def cases() -> list[tuple[str, float, int]]:
@@ -152,7 +159,14 @@ def controllers(task: str, runs_dir: Path) -> dict:
 
 
 def summarize(rows: list[dict]) -> list[dict]:
-    """Per controller and split: steps, per-step RMSE, contact violations, limit hits, and the goals."""
+    """Per controller and split: steps, per-step RMSE, contact violations, limit hits, and the goals (NaN
+    means where no episode completed a step)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the mean of no completed step is NaN
+        return _summarize(rows)
+
+
+def _summarize(rows: list[dict]) -> list[dict]:
     keyed = {(r["controller"], r["split"], r["mass_scale"], r["seed"]): r for r in rows}
     out = []
     for name in dict.fromkeys(r["controller"] for r in rows):
@@ -174,6 +188,8 @@ def summarize(rows: list[dict]) -> list[dict]:
                 "rmse_mean": float(np.nanmean([r["rmse"] for r in mine])),
                 "contact_violations": sum(r["contact_violations"] for r in mine),
                 "limit_hits": sum(r["limit_hits"] for r in mine), "physics_steps": physics,
+                "step_length": float(np.nanmean([r["step_length_mean"] for r in mine])),
+                "step_duration": float(np.nanmean([r["step_duration_mean"] for r in mine])),
                 "goal_a": all(r["steps"] >= b["steps"] for r, b in zip(mine, mb)),
                 "step_rmse_change": float(np.nanmean(step_rmse)) / mf_step_rmse - 1.0,
             }  # fmt: skip
@@ -193,8 +209,8 @@ def markdown(summary: list[dict]) -> str:
     lines = [
         "| controller | split | episodes | steps mean (min) | successes | per-step output RMSE ± 95% CI | "
         "change vs mf_pdqp | episode RMSE | contact violations | limit joint-steps | physics steps | "
-        "(a) | (b) | (c) |",
-        "|" + "---|" * 14,
+        "step [m] in [s] | (a) | (b) | (c) |",
+        "|" + "---|" * 15,
     ]
     for s in summary:
         lines.append(
@@ -202,7 +218,9 @@ def markdown(summary: list[dict]) -> str:
             f"{s['steps_mean']:.1f} ({s['steps_min']}) | "
             f"{s['successes']}/{s['episodes']} | {s['step_rmse_mean']:.4f} ± {s['step_rmse_ci95']:.4f} | "
             f"{100 * s['step_rmse_change']:+.1f}% | {s['rmse_mean']:.4f} | {s['contact_violations']} | "
-            f"{s['limit_hits']} | {s['physics_steps']} | {yes(s['goal_a'])} | {yes(s['goal_b'])} | "
+            f"{s['limit_hits']} | {s['physics_steps']} | "
+            f"{s['step_length']:.3f} in {s['step_duration']:.3f} | "
+            f"{yes(s['goal_a'])} | {yes(s['goal_b'])} | "
             f"{yes(s['goal_c'])} |"
         )
     return "\n".join(lines)
