@@ -3,6 +3,7 @@
 
     python benchmarks/biped_agents.py train [--only NAME ...]   # pdqp-train runs, one after the other
     python benchmarks/biped_agents.py evaluate [--only walk|step]  # held-out seeds, tables, goals
+    python benchmarks/biped_agents.py report [--only walk|step]    # the summary again from the episodes CSV
     python benchmarks/biped_agents.py ship                      # the runs that meet their SHIP_RULE
 
 **Protocol, fixed before any result was looked at** (docs/residual_agents.md, "Round two on the honest
@@ -240,14 +241,45 @@ def evaluate(runs_dir: Path, only: list[str] | None) -> None:
                              **episode(ctrl, task, mass, seed)})  # fmt: skip
             print(f"{task}: evaluated {name} ({time.perf_counter() - start:.0f} s, load {ra.load_average()})",
                   flush=True)  # fmt: skip
-        prefix = FIGURES / f"biped_agents_{task}"
-        with prefix.with_name(prefix.name + "_episodes.csv").open("w", newline="") as f:
+        with (FIGURES / f"biped_agents_{task}_episodes.csv").open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
-        table = markdown(summarize(rows)) + "\n\n" + training_record(task, runs_dir)
-        prefix.with_name(prefix.name + "_summary.md").write_text(table + "\n")
-        print(table)
+        report(task, runs_dir)
+
+
+def read_episodes(task: str) -> list[dict]:
+    """The rows ``evaluate`` wrote to ``docs/figures/biped_agents_<task>_episodes.csv``, typed."""
+    with (FIGURES / f"biped_agents_{task}_episodes.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for key in ("mass_scale", "t_end", "step_rmse_mean", "rmse", "step_length_mean",
+                    "step_duration_mean"):  # fmt: skip
+            r[key] = float(r[key])
+        for key in ("seed", "steps", "contact_violations", "limit_hits", "physics_steps"):
+            r[key] = int(r[key])
+    return rows
+
+
+def by_mass(rows: list[dict]) -> str:
+    """Every test episode by mass scale: each controller's steps and ending (and limit joint-steps)."""
+    names = list(dict.fromkeys(r["controller"] for r in rows))
+    keyed = {(r["controller"], r["seed"]): r for r in rows if r["split"] == "test"}
+    head = " | ".join(f"{n}: steps, end (limit joint-steps)" for n in names)
+    lines = [f"| mass scale | seed | {head} |", "|" + "---|" * (2 + len(names))]
+    for seed in sorted({k[1] for k in keyed}, key=lambda s: keyed[(names[0], s)]["mass_scale"]):
+        cells = [f"{keyed[(n, seed)]['steps']}, {keyed[(n, seed)]['end']} ({keyed[(n, seed)]['limit_hits']})"
+                 for n in names]  # fmt: skip
+        lines.append(f"| {keyed[(names[0], seed)]['mass_scale']:.2f} | {seed} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def report(task: str, runs_dir: Path) -> None:
+    """Write ``docs/figures/biped_agents_<task>_summary.md`` from the episodes CSV (and print it)."""
+    rows = read_episodes(task)
+    table = markdown(summarize(rows)) + "\n\n" + training_record(task, runs_dir) + "\n\n" + by_mass(rows)
+    (FIGURES / f"biped_agents_{task}_summary.md").write_text(table + "\n")
+    print(table)
 
 
 def training_record(task: str, runs_dir: Path) -> str:
@@ -289,8 +321,7 @@ def ship(runs_dir: Path) -> None:
         if not path.is_file() or not src.is_file():
             print(f"{name}: not evaluated; not shipped")
             continue
-        with path.open() as f:
-            rows = [ra._typed(r) for r in csv.DictReader(f)]
+        rows = read_episodes(task)
         summary = {(s["controller"], s["split"]): s for s in summarize(rows)}
         s = summary.get((name, "test"))
         ok = s is not None and (
@@ -305,7 +336,7 @@ def ship(runs_dir: Path) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate", "ship"))
+    parser.add_argument("command", choices=("train", "evaluate", "report", "ship"))
     parser.add_argument("--runs", default=str(ROOT / "runs" / "bipedrl"), help="run folders")
     parser.add_argument("--only", nargs="*", help="only these runs (train) or tasks (evaluate: walk, step)")
     args = parser.parse_args()
@@ -314,6 +345,9 @@ def main() -> int:
         train(runs_dir, args.only)
     elif args.command == "evaluate":
         evaluate(runs_dir, args.only)
+    elif args.command == "report":  # the summary again from the episodes CSV, no episode rerun
+        for task in args.only or ("walk", "step"):
+            report(task, runs_dir)
     else:
         ship(runs_dir)
     return 0
