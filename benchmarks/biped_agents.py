@@ -277,6 +277,10 @@ def by_mass(rows: list[dict]) -> str:
 def report(task: str, runs_dir: Path) -> None:
     """Write ``docs/figures/biped_agents_<task>_summary.md`` from the episodes CSV (and print it)."""
     rows = read_episodes(task)
+    for name, (run_task, _) in RUNS.items():
+        curve = runs_dir / name / "evaluations.csv"
+        if run_task == task and curve.is_file():
+            shutil.copyfile(curve, FIGURES / f"biped_agents_{name}_curve.csv")
     table = markdown(summarize(rows)) + "\n\n" + training_record(task, runs_dir) + "\n\n" + by_mass(rows)
     (FIGURES / f"biped_agents_{task}_summary.md").write_text(table + "\n")
     print(table)
