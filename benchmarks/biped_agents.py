@@ -49,6 +49,7 @@ import argparse
 import csv
 import json
 import math
+import shutil
 import sys
 import time
 import warnings
