@@ -103,9 +103,13 @@ def episode(ctrl, task: str, mass_scale: float, seed: int) -> dict:
         _, info = env.reset(seed=seed)
         ctrl.reset()
         sq, n, hits = 0.0, 0, 0
+        qs = [info["q"].copy()]
+        gait = env.unwrapped.gait
         while True:
             u = ctrl(info["t"], info["q"], info["qd"])
             _, _, terminated, truncated, info = env.step(u)
+            if task == "step":
+                qs.append(info["q"].copy())
             e2 = float(info["error"] @ info["error"])
             if math.isfinite(e2):
                 sq, n = sq + e2, n + 1
@@ -126,12 +130,19 @@ def episode(ctrl, task: str, mass_scale: float, seed: int) -> dict:
         touchdown = info.get("touchdown") if steps else None
         lengths = [touchdown["step_length"]] if touchdown else []
         durations = [touchdown["t"]] if touchdown else []
+    check = ""
+    if task == "step" and steps:  # docs/biped_walk.md's independent check of a completed step
+        from pdqp_gym.evaluation.biped_walk import contact_check
+
+        passed = contact_check(np.array(qs), mass_scale, env.unwrapped.friction, lengths[0], gait.step_length)
+        check = "passed" if passed["passed"] else "FAILED"
     return {"end": reason, "steps": steps, "t_end": round(float(info["t"]), 3),
             "step_rmse_mean": float(np.mean(step_rmse)) if step_rmse else math.nan,
             "rmse": math.sqrt(sq / n) if n else math.nan, "contact_violations": violations,
             "limit_hits": hits, "physics_steps": n,
             "step_length_mean": float(np.mean(lengths)) if lengths else math.nan,
-            "step_duration_mean": float(np.mean(durations)) if durations else math.nan}  # fmt: skip
+            "step_duration_mean": float(np.mean(durations)) if durations else math.nan,
+            "independent_check": check}  # fmt: skip
 
 
 def cases() -> list[tuple[str, float, int]]:
@@ -190,6 +201,7 @@ def _summarize(rows: list[dict]) -> list[dict]:
                 "rmse_mean": float(np.nanmean([r["rmse"] for r in mine])),
                 "contact_violations": sum(r["contact_violations"] for r in mine),
                 "limit_hits": sum(r["limit_hits"] for r in mine), "physics_steps": physics,
+                "checks_passed": sum(r.get("independent_check") == "passed" for r in mine),
                 "step_length": float(np.nanmean([r["step_length_mean"] for r in mine])),
                 "step_duration": float(np.nanmean([r["step_duration_mean"] for r in mine])),
                 "goal_a": all(r["steps"] >= b["steps"] for r, b in zip(mine, mb)),
@@ -209,7 +221,8 @@ def markdown(summary: list[dict]) -> str:
         return "met" if v else "missed"
 
     lines = [
-        "| controller | split | episodes | steps mean (min) | successes | per-step output RMSE ± 95% CI | "
+        "| controller | split | episodes | steps mean (min) | successes (independent check passed) | "
+        "per-step output RMSE ± 95% CI | "
         "change vs mf_pdqp | episode RMSE | contact violations | limit joint-steps | physics steps | "
         "step [m] in [s] | (a) | (b) | (c) |",
         "|" + "---|" * 15,
@@ -218,7 +231,8 @@ def markdown(summary: list[dict]) -> str:
         lines.append(
             f"| {s['controller']} | {s['split']} | {s['episodes']} | "
             f"{s['steps_mean']:.1f} ({s['steps_min']}) | "
-            f"{s['successes']}/{s['episodes']} | {s['step_rmse_mean']:.4f} ± {s['step_rmse_ci95']:.4f} | "
+            f"{s['successes']}/{s['episodes']} ({s['checks_passed']}) | "
+            f"{s['step_rmse_mean']:.4f} ± {s['step_rmse_ci95']:.4f} | "
             f"{100 * s['step_rmse_change']:+.1f}% | {s['rmse_mean']:.4f} | {s['contact_violations']} | "
             f"{s['limit_hits']} | {s['physics_steps']} | "
             f"{s['step_length']:.3f} in {s['step_duration']:.3f} | "
@@ -259,6 +273,7 @@ def read_episodes(task: str) -> list[dict]:
             r[key] = float(r[key])
         for key in ("seed", "steps", "contact_violations", "limit_hits", "physics_steps"):
             r[key] = int(r[key])
+        r.setdefault("independent_check", "")
     return rows
 
 
@@ -318,7 +333,11 @@ def training_record(task: str, runs_dir: Path) -> str:
 
 def ship(runs_dir: Path) -> None:
     """Copy the runs that meet :data:`SHIP_RULE` into agents/data/biped5/ with their portable export and
-    the record of how they were made."""
+    the record of how they were made, where their base env lists shipped agents."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    import pdqp_gym  # noqa: F401
 
     for name, (task, _) in RUNS.items():
         path = FIGURES / f"biped_agents_{task}_episodes.csv"
@@ -334,6 +353,13 @@ def ship(runs_dir: Path) -> None:
         )
         if not ok:
             print(f"{name}: does not meet '{SHIP_RULE[task]}'; not shipped")
+            continue
+        base = gym.spec(BASE_ENVS[task])
+        if not load_env_creator(base.entry_point).lists_shipped_agents:
+            # The registry lists a robot's shipped agents on every env of the robot that lists any: this
+            # agent (step clock in its observation) would be listed on the pinned v0/v1, where it cannot run.
+            print(f"{name}: meets '{SHIP_RULE[task]}', but {base.id} lists no shipped agents "
+                  "(lists_shipped_agents = False); not shipped")  # fmt: skip
             continue
         ra.ship_agent(name, src, "biped5", runs_dir)
     ra.write_data_readme()
