@@ -283,8 +283,11 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
         self._set_motors = client.setJointMotorControlArray
         self._step_simulation = client.stepSimulation
         self._get_joint_states = client.getJointStates
+        self._reset_joint_state = client.resetJointState
         self._applied_scale: float | None = 1.0
         self._error_steps = False
+        self._checked_error: ModelError | None = None
+        self._nominal_error = True
         self._external: tuple[int, list[float]] | None = None
         self.true_parameters: dict[str, Any] | None = None
         """The true parameters of the episode (``info["model_error"]`` at reset; None without a
@@ -335,8 +338,9 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
         self._applied_scale = scale
 
     def _set_state(self, q: Sequence[float], qd: Sequence[float]) -> None:
+        body, reset_joint = self._body, self._reset_joint_state
         for j, qj, vj in zip(self._joints, q, qd):
-            self.client.resetJointState(self._body, j, float(qj), float(vj))
+            reset_joint(body, j, float(qj), float(vj))
         self._read_state()
 
     def _read_state(self) -> None:
@@ -453,7 +457,9 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"unknown reset options {sorted(options)}; valid: {', '.join(self.reset_options)}"
             )
         # Drawn after the initial state, so that a seed starts the same state with or without model error.
-        self._error_steps = not self.model_error.is_nominal
+        if self.model_error is not self._checked_error:  # a frozen dataclass: check each new one once
+            self._checked_error, self._nominal_error = self.model_error, self.model_error.is_nominal
+        self._error_steps = not self._nominal_error
         self._steps = 0
         try:
             if self._error_steps:
@@ -666,6 +672,7 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
             self.client = None
             # The step loop's bound calls would reach whichever env PyBullet gives this id next.
             self._set_motors = self._step_simulation = self._get_joint_states = _closed_call
+            self._reset_joint_state = _closed_call
             client.close()
 
     # ------------------------------------------------------------------ pickling

@@ -128,8 +128,9 @@ class Biped5StepV1Env(PyBulletRobotEnv):
         self.gait = gait
         self.reference = gait
         self._phase_outputs = Biped5Outputs(self.model, gait, "phase")
+        self._time_outputs = Biped5Outputs(self.model, gait, "time")
+        self._c0, self._c1 = (float(c) for c in self.model.phase_gradient[:2])  # δp_hip of (41)
         self.init_noise = float(init_noise)
-        self._H = self.model.H
         self._inv_umax2 = [1.0 / (lim * lim) for lim in self._u_max]
         self._hip_min = 0.6 * (self.model.Lc + self.model.Lt)
         # q, q̇ within the simulation's joint limits; y = H q − y_d and ẏ bounded accordingly.
@@ -143,13 +144,10 @@ class Biped5StepV1Env(PyBulletRobotEnv):
 
     def _evaluate(self, u: list[float], hits: np.ndarray):
         t = self._steps * self.control_dt
-        q, qd = np.array(self._q), np.array(self._qd)
-        y_d, dy_d, _ = self.gait.y_d(t)
-        y_time = self._H @ q - y_d  # y_a(q) − y_d(t)
-        dy_time = self._H @ qd - dy_d
-        x_sw, z_sw = self.model.swing_foot_position(q)
-        _, z_sw_dot = self.model.swing_foot_velocity(q, qd)
-        _, z_hip = self.model.hip_position(q)
+        q, qd = self._q, self._qd
+        y_time, dy_time = self._time_outputs.errors(t, q, qd)  # y_a(q) − y_d(t), H q̇ − y_d'(t)
+        _, z_hip, _, _, x_sw, z_sw = self.model.points(q)
+        z_sw_dot = self.model.swing_foot_velocity(q, qd)[1]
         torso = q[0] + q[1] + q[2]
 
         reason = None
@@ -168,34 +166,34 @@ class Biped5StepV1Env(PyBulletRobotEnv):
 
         if reason != "nan":
             try:
-                y, dy, _, _ = self._phase_outputs.evaluate(0.0, q, qd)  # y_a(q) − y_d(τ(q)), J_y q̇
+                y, dy = self._phase_outputs.errors(0.0, q, qd)  # y_a(q) − y_d(τ(q)), J_y q̇
             except ArithmeticError:  # a finite state so far out that y_d(τ(q)) overflows
                 reason = "nan"
         if reason == "nan":  # the phase τ(q) of a non-finite state is not defined
             y, dy, tau = y_time, dy_time, 0.0
-            obs = np.nan_to_num(np.concatenate([q, qd, y, dy, [t / self.gait.duration]]),
+            obs = np.nan_to_num(np.array(q + qd + y + dy + [t / self.gait.duration]),
                                 nan=0.0, posinf=0.0, neginf=0.0)  # fmt: skip
             reward_tracking = 0.0
             reward_step = 0.0
         else:
             tau = self._phase_outputs.tau(0.0, q)
-            obs = np.concatenate([q, qd, y, dy, [t / self.gait.duration]])
-            with np.errstate(over="ignore"):  # a state far from the gait: y @ y = inf, the reward 0
-                reward_tracking = math.exp(-float(y @ y) / (TRACKING_SCALE * TRACKING_SCALE))
+            obs = np.array(q + qd + y + dy + [t / self.gait.duration])
+            y2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] + y[3] * y[3]  # inf far from the gait: reward 0
+            reward_tracking = math.exp(-y2 / (TRACKING_SCALE * TRACKING_SCALE))
         reward_ctrl = -CTRL_WEIGHT * sum(v * v * w for v, w in zip(u, self._inv_umax2))
         info: dict[str, Any]
-        info, _ = self._base_info(u, hits, [])
+        info, v = self._base_info(u, hits, [*y, *dy, x_sw, z_sw, *y_time, *dy_time])
         info.update(
-            error=y,
-            error_rate=dy,
-            swing_foot=np.array([x_sw, z_sw]),
-            phase=self.model.phase(q),
+            error=v[:4],
+            error_rate=v[4:8],
+            swing_foot=v[8:10],
+            phase=self._c0 * q[0] + self._c1 * q[1],
             reward_tracking=reward_tracking,
             reward_ctrl=reward_ctrl,
             reward_step=reward_step,
             termination_reason=reason,
-            error_time=y_time,
-            error_rate_time=dy_time,
+            error_time=v[10:14],
+            error_rate_time=v[14:18],
             tau=tau,
         )
         return obs, reward_tracking + reward_ctrl + reward_step, reason is not None, reason, info

@@ -244,6 +244,7 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         self._sim_steps = 0
         self._sum_y2 = 0.0
         self._samples = 0
+        self._points: tuple[list[float], tuple[float, ...]] | None = None
         obs, info = super().reset(seed=seed, options=options)
         self._truth = self._true_model()
         _, _, _, _, _, self._z_sw = self.model.points(self._q)
@@ -257,7 +258,7 @@ class Biped5StepV2Env(PyBulletRobotEnv):
             self._reason = "nan"
             return True
         qdd = [(b - a) / dt for a, b in zip(qd_prev, self._qd)]
-        fx, fz = ground_reaction(self._truth, np.array(q_prev), np.array(qd_prev), np.array(qdd)).tolist()
+        fx, fz = ground_reaction(self._truth, q_prev, qd_prev, qdd).tolist()
         if self._external is not None:  # a push carries part of the momentum change: the ground the rest
             _, (ex, _, ez) = self._external
             fx, fz = fx - ex, fz - ez
@@ -271,7 +272,9 @@ class Biped5StepV2Env(PyBulletRobotEnv):
             self._reason = "slip"
             return True
         q = self._q
-        _, z_hip, z_knee, z_sw_knee, x_sw, z_sw = self.model.points(q)
+        points = self.model.points(q)
+        self._points = (q, points)  # _evaluate's, when this is the env step's last state
+        _, z_hip, z_knee, z_sw_knee, x_sw, z_sw = points
         self._z_sw = z_sw
         if z_hip < self._hip_min or abs(q[0] + q[1] + q[2]) > TORSO_MAX or min(z_knee, z_sw_knee) < 0.0:
             self._reason = "fell"
@@ -340,7 +343,8 @@ class Biped5StepV2Env(PyBulletRobotEnv):
                 self._samples += 1
             reward_tracking = math.exp(-y2 / (TRACKING_SCALE * TRACKING_SCALE))
             tau = self._outputs.tau(0.0, q)
-            points = self.model.points(q)
+            last = self._points
+            points = last[1] if last is not None and last[0] is q else self.model.points(q)
         obs = np.array(q + qd + y + dy + [t / self._T])
         if reason == "nan":
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)

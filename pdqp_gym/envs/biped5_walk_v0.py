@@ -204,7 +204,7 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         high = np.array([POSITION_BOUND] * 5 + [VELOCITY_BOUND] * 5 + [10 * POSITION_BOUND] * 4
                         + [10 * VELOCITY_BOUND] * 4 + [self.horizon / T + 1.0])  # fmt: skip
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
-        self._contact_points = client.getContactPoints  # bound once: two calls per physics step
+        self._contact_points = client.getContactPoints  # bound once: one call per physics step
         self._impact: tuple[float, Biped5Impact] | None = None
         self._stance = 0
         self._set_stance(0)
@@ -296,8 +296,9 @@ class Biped5WalkEnv(PyBulletRobotEnv):
         sim_q = [x_hip, z_hip, q1 + q2 + q3, q3, q2, q4, q5]
         sim_qd = [xd_hip, zd_hip, d1 + d2 + d3, d3, d2, d4, d5]
         self._set_stance(0)
+        body, reset_joint = self._body, self._reset_joint_state
         for j, (a, v) in enumerate(zip(sim_q, sim_qd)):
-            self.client.resetJointState(self._body, j, a, v)
+            reset_joint(body, j, a, v)
         self._read_state()
 
     def _sample_initial_state(self):
@@ -342,17 +343,23 @@ class Biped5WalkEnv(PyBulletRobotEnv):
             self._impact = (self.mass_scale, Biped5Impact(mass_scale=self.mass_scale))
         return self._impact[1]
 
-    def _contact(self, leg: int) -> tuple[float, float, float]:
-        """(F_x, F_z, |F_t|) [N] of the ground on leg ``leg``'s foot, summed over its contact points."""
-        fx = fz = 0.0
-        ft = 0.0
-        for c in self._contact_points(bodyA=self._body, bodyB=self._ground, linkIndexA=LEGS[leg][1]):
-            n, f1, d1, f2, d2 = c[7], c[10], c[11], c[12], c[13]
-            fn = c[9]
-            fx += fn * n[0] + f1 * d1[0] + f2 * d2[0]
-            fz += fn * n[2] + f1 * d1[2] + f2 * d2[2]
-            ft += math.hypot(f1, f2)
-        return fx, fz, ft
+    def _contacts(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(F_x, F_z, |F_t|) [N] of the ground on leg a's and on leg b's foot, each summed over its contact
+        points (one PyBullet query for both feet, in PyBullet's order of the points)."""
+        forces = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        for c in self._contact_points(bodyA=self._body, bodyB=self._ground):
+            link = c[3]
+            if link == KNEE_A:
+                k = 0
+            elif link == KNEE_B:
+                k = 3
+            else:  # no other link has a collision shape
+                continue
+            n, fn, f1, d1, f2, d2 = c[7], c[9], c[10], c[11], c[12], c[13]
+            forces[k] += fn * n[0] + f1 * d1[0] + f2 * d2[0]
+            forces[k + 1] += fn * n[2] + f1 * d1[2] + f2 * d2[2]
+            forces[k + 2] += math.hypot(f1, f2)
+        return (forces[0], forces[1], forces[2]), (forces[3], forces[4], forces[5])
 
     def _physics_step(self, q_prev, qd_prev) -> bool:
         """Contacts, touchdown and the falls of one physics step; True when the episode ends here."""
@@ -367,7 +374,8 @@ class Biped5WalkEnv(PyBulletRobotEnv):
                 self._reason = "walked"
                 return True
         st, sw = self._stance, 1 - self._stance
-        fs, fw = self._contact(st), self._contact(sw)
+        feet = self._contacts()
+        fs, fw = feet[st], feet[sw]
         self._forces = ((fs[0], fs[1]), (fw[0], fw[1]))
         x_st, _, psi_st = self._foot(q, st)
         x_sw, _, _ = self._foot(q, sw)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pinocchio as pin
 
 from pdqp_gym._assets import urdf_path
 from pdqp_gym.models.base import LinkInertias, RobotModel
@@ -57,6 +58,8 @@ class Biped5Model(RobotModel):
         self.output_names = OUTPUT_NAMES
         # Eq. (41): δp_hip(q) = Lc(−q1) + Lt(−q1 − q2) = c_τ · q.
         self.phase_gradient = np.array([-(self.Lc + self.Lt), -self.Lt, 0.0, 0.0, 0.0])
+        gravity = self.pin_model.gravity.linear
+        self._gx, self._gz = float(gravity[0]), float(gravity[2])
 
     # ------------------------------------------------------------------ outputs (39)
     def y_a(self, q) -> np.ndarray:
@@ -97,7 +100,7 @@ class Biped5Model(RobotModel):
 
     def points(self, q) -> tuple[float, float, float, float, float, float]:
         """``(x_hip, z_hip, z_stance_knee, z_swing_knee, x_swing, z_swing)`` [m] in one pass (exact)."""
-        q1, q2, q3, q4, q5 = (float(v) for v in q)
+        q1, q2, q3, q4, q5 = map(float, q)
         Lc, Lt = self.Lc, self.Lt
         a, b = q1 + q2, q1 + q2 + q3 - q4
         c = b - q5
@@ -110,22 +113,35 @@ class Biped5Model(RobotModel):
 
     def swing_foot_velocity(self, q, qd) -> tuple[float, float]:
         """(ẋ, ż) of the swing foot [m/s] (analytic derivative of :meth:`swing_foot_position`)."""
-        q1, q2 = float(q[0]), float(q[1])
-        d1, d2, d3, d4, d5 = (float(v) for v in qd)
-        bt = float(q[0] + q[1] + q[2] - q[3])
-        bc = bt - float(q[4])
+        q1, q2, q3, q4, q5 = map(float, q)
+        d1, d2, d3, d4, d5 = map(float, qd)
+        Lc, Lt = self.Lc, self.Lt
+        a = q1 + q2
+        bt = q1 + q2 + q3 - q4
+        bc = bt - q5
         dbt = d1 + d2 + d3 - d4
         dbc = dbt - d5
         xd = (
-            -self.Lc * math.cos(q1) * d1
-            - self.Lt * math.cos(q1 + q2) * (d1 + d2)
-            + self.Lt * math.cos(bt) * dbt
-            + self.Lc * math.cos(bc) * dbc
+            -Lc * math.cos(q1) * d1
+            - Lt * math.cos(a) * (d1 + d2)
+            + Lt * math.cos(bt) * dbt
+            + Lc * math.cos(bc) * dbc
         )
         zd = (
-            -self.Lc * math.sin(q1) * d1
-            - self.Lt * math.sin(q1 + q2) * (d1 + d2)
-            + self.Lt * math.sin(bt) * dbt
-            + self.Lc * math.sin(bc) * dbc
+            -Lc * math.sin(q1) * d1
+            - Lt * math.sin(a) * (d1 + d2)
+            + Lt * math.sin(bt) * dbt
+            + Lc * math.sin(bc) * dbc
         )
         return xd, zd
+
+    # ------------------------------------------------------------------ contact
+    def ground_reaction(self, q, qd, qdd) -> tuple[float, float]:
+        """Force of the ground on the stance foot (F_x, F_z) [N] = M (p̈_com − g), the momentum balance of
+        this model at (q, q̇, q̈) [rad, rad/s, rad/s²] (Pinocchio's centre-of-mass acceleration)."""
+        model = self.pin_model
+        pin.centerOfMass(model, self.pin_data, np.array(q, dtype=float), np.array(qd, dtype=float),
+                         np.array(qdd, dtype=float))  # fmt: skip
+        acom = self.pin_data.acom[0]
+        mass = pin.computeTotalMass(model)
+        return mass * (float(acom[0]) - self._gx), mass * (float(acom[2]) - self._gz)

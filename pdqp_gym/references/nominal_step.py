@@ -70,9 +70,9 @@ def ideal_accelerations(model, outputs, t: float, q: np.ndarray, qd: np.ndarray,
 
 
 def ground_reaction(model, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """Force of the ground on the stance foot (F_x, F_z) [N]: M (p̈_com − g), the robot's momentum balance."""
-    _, _, acom = model.center_of_mass(q, qd, qdd)
-    return model.total_mass() * (acom - model.gravity)[[0, 2]]
+    """Force of the ground on the stance foot (F_x, F_z) [N]: M (p̈_com − g), the robot's momentum balance
+    (``model.ground_reaction``)."""
+    return np.array(model.ground_reaction(q, qd, qdd))
 
 
 def simulate(
