@@ -122,6 +122,9 @@ class UnderactuatedModelBasedPDQP(Controller):
         self.delta_weight = clf.check_delta_weight(delta_weight)
         self.solver = solver
         self._act = list(model.actuated)
+        # the actuated columns as a slice where they are contiguous (the biped's q2..q5): a view, no copy
+        act = self._act
+        self._act_cols = slice(act[0], act[-1] + 1) if act == list(range(act[0], act[-1] + 1)) else act
         self._fused = callable(getattr(self.outputs, "evaluate_with_rate", None))
         self._I = np.eye(self.m)
 
@@ -174,12 +177,11 @@ class UnderactuatedModelBasedPDQP(Controller):
         else:
             y, dy, J, drift = self.outputs.evaluate(t, q, qd)
             Jd = self.outputs.jacobian_rate(t, q, qd)
-        model = self.model
-        Dinv, C, G = model.Dinv(q), model.C(q, qd), model.G(q)
+        Dinv, C, G = self.model.Dinv_C_G(q, qd)
         JDi = J @ Dinv
         Li = JDi @ J.T  # D_y⁻¹
         _, D_y, info1 = _dposv(Li, self._I)  # D_y = (J_y D⁻¹ J_yᵀ)⁻¹, eq. (23)
-        _, _, M, info2 = _dgesv(JDi[:, self._act], Li)  # u = (J_y D⁻¹ B)⁻¹ D_y⁻¹ F, eq. (21)
+        _, _, M, info2 = _dgesv(JDi[:, self._act_cols], Li)  # u = (J_y D⁻¹ B)⁻¹ D_y⁻¹ F, eq. (21)
         if info1 or info2:
             raise np.linalg.LinAlgError("singular output dynamics (J_y D⁻¹ J_yᵀ or J_y D⁻¹ B)")
         # ½ Ḋ_y ẏ + b_y = D_y (drift − ½ J̇_y v − J_y D⁻¹ (h + ½ J̇_yᵀ w − ½ Ḋ v)), w = D_y ẏ,

@@ -146,8 +146,7 @@ class Biped5StepV1Env(PyBulletRobotEnv):
         t = self._steps * self.control_dt
         q, qd = self._q, self._qd
         y_time, dy_time = self._time_outputs.errors(t, q, qd)  # y_a(q) − y_d(t), H q̇ − y_d'(t)
-        _, z_hip, _, _, x_sw, z_sw = self.model.points(q)
-        z_sw_dot = self.model.swing_foot_velocity(q, qd)[1]
+        _, z_hip, _, _, x_sw, z_sw, z_sw_dot = self.model.points_and_swing_rate(q, qd)
         torso = q[0] + q[1] + q[2]
 
         reason = None
@@ -180,7 +179,8 @@ class Biped5StepV1Env(PyBulletRobotEnv):
             obs = np.array(q + qd + y + dy + [t / self.gait.duration])
             y2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] + y[3] * y[3]  # inf far from the gait: reward 0
             reward_tracking = math.exp(-y2 / (TRACKING_SCALE * TRACKING_SCALE))
-        reward_ctrl = -CTRL_WEIGHT * sum(v * v * w for v, w in zip(u, self._inv_umax2))
+        (u1, u2, u3, u4), (w1, w2, w3, w4) = u, self._inv_umax2
+        reward_ctrl = -CTRL_WEIGHT * (u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3 + u4 * u4 * w4)
         info: dict[str, Any]
         info, v = self._base_info(u, hits, [*y, *dy, x_sw, z_sw, *y_time, *dy_time])
         info.update(

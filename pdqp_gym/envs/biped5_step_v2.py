@@ -349,7 +349,8 @@ class Biped5StepV2Env(PyBulletRobotEnv):
         if reason == "nan":
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
             reward_tracking = 0.0
-        reward_ctrl = -CTRL_WEIGHT * sum(v * v * w for v, w in zip(u, self._inv_umax2))
+        (u1, u2, u3, u4), (w1, w2, w3, w4) = u, self._inv_umax2
+        reward_ctrl = -CTRL_WEIGHT * (u1 * u1 * w1 + u2 * u2 * w2 + u3 * u3 * w3 + u4 * u4 * w4)
         reward_step = STEP_BONUS if reason == "step_complete" else 0.0
         x_hip, z_hip, _, _, x_sw, z_sw = points
         grf = self._grf if self._grf is not None else [math.nan, math.nan]

@@ -203,6 +203,20 @@ class RobotModel:
         Mi = pin.computeMinverse(self.pin_model, self.pin_data, np.asarray(q, dtype=float))
         return Mi.copy() if self._full_Minv else np.triu(Mi) + np.triu(Mi, 1).T
 
+    def Dinv_C_G(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(D⁻¹, C, G)`` at one state, each a fresh array: :meth:`Dinv`, :meth:`C`, :meth:`G` in one call
+        (the same algorithms, without copying what Pinocchio already returns as a fresh array)."""
+        model, data = self.pin_model, self.pin_data
+        q = np.asarray(q, dtype=float)
+        Mi = pin.computeMinverse(model, data, q)
+        if not self._full_Minv:
+            Mi = np.triu(Mi) + np.triu(Mi, 1).T
+        elif not Mi.flags.owndata:
+            Mi = Mi.copy()
+        C = pin.computeCoriolisMatrix(model, data, q, np.asarray(qd, dtype=float)).copy()  # a view of data.C
+        G = pin.computeGeneralizedGravity(model, data, q)
+        return Mi, C, (G if G.flags.owndata else G.copy())
+
     def nonlinear_effects(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """C(q, q̇) q̇ + G(q) (n,) [N or N·m] by recursive Newton-Euler."""
         return pin.rnea(

@@ -111,6 +111,31 @@ class Biped5Model(RobotModel):
         return (x_hip, z_hip, z_knee, z_swing_knee, x_hip + Lt * math.sin(b) + Lc * math.sin(c),
                 z_swing_knee - Lc * math.cos(c))  # fmt: skip
 
+    def points_and_swing_rate(self, q, qd) -> tuple[float, float, float, float, float, float, float]:
+        """:meth:`points` and ż of the swing foot [m/s] (:meth:`swing_foot_velocity`'s second entry) in one
+        pass: the same values, each angle's sine and cosine evaluated once."""
+        q1, q2, q3, q4, q5 = map(float, q)
+        d1, d2, d3, d4, d5 = map(float, qd)
+        Lc, Lt = self.Lc, self.Lt
+        a, b = q1 + q2, q1 + q2 + q3 - q4
+        c = b - q5
+        s1, sa, sb, sc = math.sin(q1), math.sin(a), math.sin(b), math.sin(c)
+        z_knee = Lc * math.cos(q1)
+        x_hip = -Lc * s1 - Lt * sa
+        z_hip = z_knee + Lt * math.cos(a)
+        z_swing_knee = z_hip - Lt * math.cos(b)
+        dbt = d1 + d2 + d3 - d4
+        zd = -Lc * s1 * d1 - Lt * sa * (d1 + d2) + Lt * sb * dbt + Lc * sc * (dbt - d5)
+        return (
+            x_hip,
+            z_hip,
+            z_knee,
+            z_swing_knee,
+            x_hip + Lt * sb + Lc * sc,
+            z_swing_knee - Lc * math.cos(c),
+            zd,
+        )
+
     def swing_foot_velocity(self, q, qd) -> tuple[float, float]:
         """(ẋ, ż) of the swing foot [m/s] (analytic derivative of :meth:`swing_foot_position`)."""
         q1, q2, q3, q4, q5 = map(float, q)
