@@ -129,6 +129,7 @@ class Biped5StepV1Env(PyBulletRobotEnv):
         self.reference = gait
         self._phase_outputs = Biped5Outputs(self.model, gait, "phase")
         self._time_outputs = Biped5Outputs(self.model, gait, "time")
+        self._desired_time: dict[int, tuple[list[float], list[float]]] = {}
         self._c0, self._c1 = (float(c) for c in self.model.phase_gradient[:2])  # δp_hip of (41)
         self.init_noise = float(init_noise)
         self._inv_umax2 = [1.0 / (lim * lim) for lim in self._u_max]
@@ -145,7 +146,15 @@ class Biped5StepV1Env(PyBulletRobotEnv):
     def _evaluate(self, u: list[float], hits: np.ndarray):
         t = self._steps * self.control_dt
         q, qd = self._q, self._qd
-        y_time, dy_time = self._time_outputs.errors(t, q, qd)  # y_a(q) − y_d(t), H q̇ − y_d'(t)
+        desired = self._desired_time.get(self._steps)  # y_d(t), y_d'(t): the same at every episode's step k
+        if desired is None:
+            desired = self._time_outputs.desired(t, q)[:2]
+            desired = (desired[0].tolist(), desired[1].tolist())
+            if len(self._desired_time) < 100_000:
+                self._desired_time[self._steps] = desired
+        y_time, dy_time = self._time_outputs.errors_from(
+            *desired, 1.0, q, qd
+        )  # y_a(q) − y_d(t), H q̇ − y_d'(t)
         _, z_hip, _, _, x_sw, z_sw, z_sw_dot = self.model.points_and_swing_rate(q, qd)
         torso = q[0] + q[1] + q[2]
 

@@ -131,6 +131,11 @@ class Biped5Outputs(Outputs):
         else:
             tau, rate = float(t), 1.0
         yd, dyd, _ = self._cwf(tau)
+        return self.errors_from(yd, dyd, rate, q, qd)
+
+    def errors_from(self, yd, dyd, rate: float, q, qd) -> tuple[list[float], list[float]]:
+        """:meth:`errors` from given y_d(τ), y_d'(τ) and τ̇, for a caller that has them already
+        (``Biped5Step-v1``'s time-parameterised pair, whose y_d(t) depends on the step count only)."""
         y, dy = [], []
         for row, a, b in zip(self._H_nz, yd, dyd):
             e, de = -a, -b * rate
