@@ -37,6 +37,8 @@ from pdqp_gym.references.outputs import Outputs
 from pdqp_gym.references.trajectories import JointReference, Triple
 
 PARAMETERISATIONS = ("phase", "time")
+MEMO_SIZE = 100_000
+"""Most times whose reference values a :class:`HermiteReference` keeps."""
 
 
 def cwf_rows(tau: float, alpha: Sequence[Sequence[float]]) -> tuple[list[float], list[float], list[float]]:
@@ -217,16 +219,26 @@ class HermiteReference(JointReference):
         self._v = samples[:, n : 2 * n].tolist()
         self._a = samples[:, 2 * n :].tolist()
         self._zeros = [0.0] * n
+        self._memo: dict[float, tuple[tuple[float, ...], ...]] = {}
 
     @property
     def samples(self) -> np.ndarray:
         return np.c_[self._q, self._v, self._a]
 
     def evaluate(self, t: float) -> Triple:
+        kept = self._memo.get(t)
+        if kept is not None:
+            return list(kept[0]), list(kept[1]), list(kept[2])  # fresh lists: the caller owns them
+        q, v, a = self._interpolate(t)
+        if len(self._memo) < MEMO_SIZE:
+            self._memo[t] = (tuple(q), tuple(v), tuple(a))
+        return q, v, a
+
+    def _interpolate(self, t: float) -> Triple:
         if t < 0.0:
-            return list(self._q[0]), self._zeros, self._zeros
+            return list(self._q[0]), list(self._zeros), list(self._zeros)
         if t > self.t_end:
-            return list(self._q[-1]), self._zeros, self._zeros
+            return list(self._q[-1]), list(self._zeros), list(self._zeros)
         h = self.dt
         k = min(int(t / h), self._k_max)
         s = t / h - k
