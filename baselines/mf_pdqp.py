@@ -48,7 +48,7 @@ from pdqp_gym.baselines.base import BatchResult
 from pdqp_gym.baselines.clf import check_delta_weight, pd_clf_columns, pd_clf_row
 from pdqp_gym.baselines.joint_pd import JointPD
 from pdqp_gym.models import RobotModel
-from pdqp_gym.qp import ClfBoxQP
+from pdqp_gym.qp import ClfBoxQP, solve_box_qp
 from pdqp_gym.qp.clf_box_batch import INVALID, STATUS_NAMES, solve_columns, sum_rows
 from pdqp_gym.references.step_clock import StepClock
 
@@ -173,6 +173,60 @@ class ModelFreePDQP(JointPD):
         self.calls += n_rows
         self.fallbacks += n_bad
         return BatchResult(u.T, u_pd.T, delta, clf_g, psi1.T, _STATUS_TABLE[code])
+
+    def batch_columns(self, x: np.ndarray, xd: np.ndarray, q_d: np.ndarray, v_d: np.ndarray,
+                      offset: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """:meth:`batch`'s arithmetic without its checks, on columns: ``(u (m, N), δ (N,), status (N,))``
+        of :func:`~pdqp_gym.qp.clf_box_batch.solve_columns` for N tracked states x, ẋ (m, N) against
+        q_d, q̇_d (m, 1) or (m, N), with u_ref = u_PD + ``offset`` (m, N) (or u_PD). For a caller that keeps
+        its states valid and finite (a vector env's running robots): a row with the status ``INVALID``
+        is not given :meth:`batch`'s zero fallback, so such a caller calls :meth:`batch` for it. Counts the
+        rows in :attr:`calls`."""
+        cols = self._columns
+        with np.errstate(invalid="ignore", over="ignore"):
+            u_pd, psi1, psi0 = pd_clf_columns(x, xd, q_d, v_d, cols[0], cols[1], self._k0)  # eqs. (26), (27)
+            if offset is not None:
+                u_pd += offset
+        self.calls += x.shape[1]
+        return solve_columns(u_pd, psi1, psi0, self.delta_weight, cols[2])
+
+    def solve_rows(self, q: list[list[float]], qd: list[list[float]], q_d: list[list[float]],
+                   v_d: list[list[float]], offset: list[list[float]]) -> tuple[list, list, list]:  # fmt: skip
+        """:meth:`__call__`'s arithmetic for N valid states, one row at a time without its checks and
+        diagnostics: ``(u, δ, clf_active)``, a list each, row k bit for bit what ``ctrl(t_k, q[k], qd[k],
+        u_ref_offset=offset[k])`` gives at q_d(t_k) = q_d[k], q̇_d(t_k) = v_d[k] (lists of floats). For a
+        caller that keeps its states valid (a vector env's running robots, below the size where
+        :meth:`batch_columns` pays); fully actuated only. Counts the rows in :attr:`calls`."""
+        kp, kd, k0, w, lim = self._kp, self._kd, self._k0, self.delta_weight, self._u_max
+        out_u, out_delta, out_active = [], [], []
+        for x, xd, x_d, xd_d, off in zip(q, qd, q_d, v_d, offset):
+            u_pd, psi1, psi0 = pd_clf_row(x, xd, x_d, xd_d, kp, kd, k0)  # eqs. (26), (27)
+            if any(off):  # u_ref = u_PD + r, as _retarget
+                u_pd = [r + o for r, o in zip(u_pd, off)]
+            u, _, delta, _, status = solve_box_qp(ClfBoxQP(u_pd, psi1, psi0, w, lim))
+            out_u.append(u)
+            out_delta.append(delta)
+            out_active.append(status == "clf_active")
+        self.calls += len(out_u)
+        return out_u, out_delta, out_active
+
+    def compiled_rows(self, state: np.ndarray, q_d: np.ndarray, v_d: np.ndarray,
+                      offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """:meth:`solve_rows` compiled (:func:`pdqp_gym.qp.clf_box_jit.pd_qp_rows`, needs Numba): ``(u (N, m),
+        δ (N,), clf_active (N,))`` for N valid fully actuated states (q, q̇) as the rows of ``state`` (N, 2m)
+        against q_d, q̇_d (N, m), u_ref = u_PD + ``offset`` (N, m), all C-contiguous; each row bit for bit
+        the scalar call. Counts the rows in :attr:`calls`."""
+        from pdqp_gym.qp.clf_box_jit import pd_qp_rows
+
+        cols = self._columns
+        flat = getattr(self, "_flat_columns", None)
+        if (
+            flat is None or flat[0] is not cols
+        ):  # (K_p, K_d, ū) as C-contiguous (m,) arrays, cached with _columns
+            flat = self._flat_columns = (cols, *(np.ascontiguousarray(c[:, 0]) for c in cols))
+        _, kp, kd, lim = flat
+        self.calls += state.shape[0]
+        return pd_qp_rows(state, q_d, v_d, kp, kd, self._k0, offset, self.delta_weight, lim)
 
     @property
     def _columns(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -12,11 +12,14 @@ For each env id, N = ``--num-envs`` sub-envs, interleaved round by round (median
 - ``floor``: bare PyBullet on the native env's own N clients: set the torques, step, read the joint
   states, nothing else. For a residual id the floor is per physics step; its agent-steps/s is the
   robot-steps/s divided by the physics steps per agent step.
+- ``floor, one client``: the same N robots loaded into one PyBullet client (one ``stepSimulation`` per
+  physics step for all of them), to show whether sharing a client would pay.
 
 Rates are agent steps per second summed over the N sub-envs (env steps for the base ids), with seeded
 uniform random actions (:func:`scale_of`).
-The table gives each rate and its ratio to ``sync``, ``floor`` and ``single``; the last line is the
-ratio native / sync for the first id.
+The table gives each rate and its ratio to ``sync``, ``floor`` and ``single``. The last line gives, for
+the first id, the issue's three ratios: native / floor, native / single, and native / SubprocVecEnv (for a
+residual id; the gain over the single env of each is native / single and subproc / single).
 
 ``--law`` first times the residual law of ``CartPoleTrackResidual-v0`` (the model-free PD-QP with a
 residual in u_ref) for N robots: one ``ResidualLaw.batch`` call against N scalar calls, at N = 4, 16, 64,
@@ -86,6 +89,37 @@ def run_floor(bases, steps: int) -> float:
     return steps * len(calls) / (clock() - start)
 
 
+def shared_client(bases) -> tuple[int, list[int]]:
+    """One PyBullet client holding a copy of each base env's robot, set up as the envs set theirs up."""
+    client = p.connect(p.DIRECT)
+    p.setGravity(0.0, 0.0, -9.81, physicsClientId=client)
+    p.setPhysicsEngineParameter(fixedTimeStep=bases[0].time_step, numSubSteps=0, physicsClientId=client)
+    bodies = []
+    for b in bases:
+        body = p.loadURDF(str(b._urdf_file), useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                          physicsClientId=client)  # fmt: skip
+        joints = list(range(p.getNumJoints(body, physicsClientId=client)))
+        p.setJointMotorControlArray(body, joints, p.VELOCITY_CONTROL, forces=[0.0] * len(joints),
+                                    physicsClientId=client)  # fmt: skip
+        bodies.append(body)
+    return client, bodies
+
+
+def run_shared_floor(client: int, bodies: list[int], bases, steps: int) -> float:
+    """Robot-steps/s of bare PyBullet with all robots in one client: torques set per robot, one
+    ``stepSimulation``, states read per robot."""
+    act, joints, u = bases[0]._actuated, bases[0]._joints, [0.0] * bases[0].m
+    start = clock()
+    for _ in range(steps):
+        for body in bodies:
+            p.setJointMotorControlArray(body, act, p.TORQUE_CONTROL, forces=u, physicsClientId=client)
+        p.stepSimulation(physicsClientId=client)
+        for body in bodies:
+            states = p.getJointStates(body, joints, physicsClientId=client)
+            _ = [s[0] for s in states], [s[1] for s in states]
+    return steps * len(bodies) / (clock() - start)
+
+
 def median_us(fn, calls: int = 300) -> float:
     times = []
     for _ in range(calls):
@@ -135,7 +169,14 @@ def bench(env_id: str, n: int, rounds: int, agent_steps: int, rng) -> dict[str, 
     high = native.single_action_space.high * scale_of(env_id)
     substeps = native.unwrapped.substeps if residual else 1
     bases = [env.unwrapped.env.unwrapped if residual else env for env in native.unwrapped.envs]
-    rates: dict[str, list[float]] = {"native": [], "sync": [], "single": [], "floor": []}
+    client, bodies = shared_client(bases)
+    rates: dict[str, list[float]] = {
+        "native": [],
+        "sync": [],
+        "single": [],
+        "floor": [],
+        "floor, one client": [],
+    }
     if subproc is not None:
         rates["subproc"] = []
     for _ in range(rounds):
@@ -146,9 +187,13 @@ def bench(env_id: str, n: int, rounds: int, agent_steps: int, rng) -> dict[str, 
         if subproc is not None:
             rates["subproc"].append(run_subproc(subproc, acts[:, :2].repeat(max(n // 4, 1), axis=0)))
         rates["floor"].append(run_floor(bases, agent_steps * substeps) / substeps)
+        rates["floor, one client"].append(
+            run_shared_floor(client, bodies, bases, agent_steps * substeps) / substeps
+        )
         native.reset(seed=0)  # the floor moved the robots: the next round starts from a fresh reset
     for env in (native, sync, single):
         env.close()
+    p.disconnect(physicsClientId=client)
     if subproc is not None:
         subproc.close()
     return {k: statistics.median(v) for k, v in rates.items()}
@@ -174,16 +219,20 @@ def main() -> None:
         results[env_id] = bench(env_id, args.num_envs, args.rounds, steps, rng)
     print(f"N = {args.num_envs} sub-envs; agent steps/s summed over them (env steps/s for base ids), medians "
           f"of {args.rounds} interleaved rounds")  # fmt: skip
-    print(f"{'env':34s} {'variant':8s} {'steps/s':>10s} {'/ sync':>8s} {'/ floor':>8s} {'/ single':>9s}")
+    print(f"{'env':34s} {'variant':17s} {'steps/s':>10s} {'/ sync':>8s} {'/ floor':>8s} {'/ single':>9s}")
     for env_id, r in results.items():
         for name, rate in r.items():
-            print(f"{env_id:34s} {name:8s} {rate:10,.0f} {rate / r['sync']:7.2f}x {rate / r['floor']:7.2f}x "
+            print(f"{env_id:34s} {name:17s} {rate:10,.0f} {rate / r['sync']:7.2f}x {rate / r['floor']:7.2f}x "
                   f"{rate / r['single']:8.2f}x")  # fmt: skip
     first = args.ids[0]
     r = results[first]
-    print(f"ratio native / sync for {first} at N = {args.num_envs}: {r['native'] / r['sync']:.2f}x "
-          f"(native / floor {r['native'] / r['floor']:.2f}, "
-          f"native / single {r['native'] / r['single']:.2f})")  # fmt: skip
+    line = (
+        f"{first} at N = {args.num_envs}: native / floor {r['native'] / r['floor']:.2f} (goal >= 0.5), "
+        f"native / single {r['native'] / r['single']:.2f}x (goal >= 3)"
+    )
+    if "subproc" in r:
+        line += f", native / SubprocVecEnv {r['native'] / r['subproc']:.2f}x (goal >= 2)"
+    print(line + f", native / sync {r['native'] / r['sync']:.2f}x")
 
 
 if __name__ == "__main__":

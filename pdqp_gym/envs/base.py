@@ -589,6 +589,12 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
     """Contact violations of a step (``info["cost_contact"]``), None for a task without contact; a task
     with contact defines it as a method ``_contact_cost(info) -> float``."""
 
+    def lockstep_terms(self) -> tuple[Any, np.ndarray] | None:
+        """``(reference, bounds)`` that let a vector env step N robots of this task with raw PyBullet calls
+        instead of :meth:`step` (the cart-pole's documents them), or None (the default): :meth:`step`
+        must run."""
+        return None
+
     reset_options: ClassVar[tuple[str, ...]] = ("initial_state", "mass_scale")
     """The keys ``reset(options=...)`` accepts."""
 

@@ -68,6 +68,17 @@ class _CartPoleTask(PyBulletRobotEnv):
     def _camera_target(self):
         return (self._q[0], 0.0, 0.45)
 
+    def lockstep_terms(self) -> tuple[JointReference, np.ndarray] | None:
+        """``(reference, bounds)`` for a vector env that steps N of these robots with raw PyBullet calls
+        (``pdqp_gym.wrappers.ResidualPDQPVectorEnv``): the error is e = q − q_d(t) with q_d of
+        ``reference`` at t = steps · control_dt, and a physics step ends the episode where any
+        |(x, θ, ẋ, θ̇)| exceeds ``bounds`` (4,) or is NaN: :meth:`_evaluate`'s "nan", "fell" and
+        "diverged". None where :meth:`step` does more than that (a model error, a pushing force, the GUI)."""
+        if self._error_steps or self._external is not None or self.render_mode == "human":
+            return None
+        v = self.velocity_limit
+        return self.reference, np.array((self.x_limit, self.theta_limit, v, v))
+
     def _evaluate(self, u: list[float], hits: np.ndarray):
         x, th = self._q
         xd, thd = self._qd

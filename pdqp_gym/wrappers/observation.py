@@ -116,12 +116,15 @@ class ResidualObservation:
             out += [float(v) for v in self.extra[1](t, q, qd)]
         out.append(t / self.horizon)
         out += [float(v) for v in prev_action]
-        obs = np.clip(np.array(out, dtype=np.float64), -OBS_CLIP, OBS_CLIP)
-        if obs.shape != self.space.shape:
+        if len(out) != len(self._names):
             raise ValueError(
                 f"previous action must have {self.m} entries, got {len(out) - len(self._names) + self.m}"
             )
-        return np.nan_to_num(obs, nan=0.0).astype(np.float32)
+        # Clipped to ± OBS_CLIP, NaN as 0, then float32: np.clip, np.nan_to_num and astype in plain Python
+        # (a third of the cost for these 25 entries).
+        hi, lo = OBS_CLIP, -OBS_CLIP
+        return np.array([0.0 if v != v else (hi if v > hi else (lo if v < lo else v)) for v in out],
+                        dtype=np.float32)  # fmt: skip
 
     def config(self) -> dict[str, Any]:
         """What defines this observation (saved with a trained agent and checked at load)."""

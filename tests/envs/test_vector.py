@@ -243,3 +243,63 @@ def test_gymnasium_vector_wrappers_run_on_it():
         assert info["_episode"].all() and (info["episode"]["l"] == 5).all()
     finally:
         env.close()
+
+
+@pytest.mark.parametrize(("compiled", "batch_rows"), [(True, 24), (False, 24), (False, 1)])
+def test_residual_vector_env_law_paths_equal_single_envs(compiled, batch_rows, monkeypatch):
+    """The residual vector env's three laws (compiled, row by row in Python, one numpy batch) step as N single
+    envs do, through autoresets that leave the robots at different steps, and leave each base env as its own
+    step() would: a pickled copy continues identically."""
+    import pickle
+
+    from pdqp_gym.qp import clf_box_jit
+
+    if compiled and not clf_box_jit.AVAILABLE:
+        pytest.skip("Numba (the 'fast' extra) is not installed")
+    monkeypatch.setattr(clf_box_jit, "AVAILABLE", compiled)
+    env_id, n = "pdqp_gym/CartPoleTrackResidual-v0", 4
+    kwargs = {"horizon": 0.3, "theta_limit": 0.1}  # the pole passes 0.1 rad within a few agent steps
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", batch_rows=batch_rows,
+                       **kwargs)  # fmt: skip
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+    rng = np.random.default_rng(5)
+    try:
+        obs, _ = vec.reset(seed=3)
+        for i, env in enumerate(singles):
+            np.testing.assert_array_equal(obs[i], env.reset(seed=3 + i)[0])
+        done = np.zeros(n, dtype=bool)
+        ends = set()
+        for _ in range(14):
+            a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+            obs, reward, terminated, truncated, info = vec.step(a)
+            for i, env in enumerate(singles):
+                if done[i]:
+                    o, inf = env.reset()
+                    r, term, trunc = 0.0, False, False
+                else:
+                    o, r, term, trunc, inf = env.step(a[i])
+                np.testing.assert_allclose(obs[i], o, rtol=0, atol=RESIDUAL_TOL)
+                np.testing.assert_allclose(reward[i], r, rtol=0, atol=RESIDUAL_TOL)
+                assert (terminated[i], truncated[i]) == (term, trunc)
+                if done[i]:
+                    continue
+                for key in ("sq_error_sum", "delta_max", "cost", "t"):
+                    np.testing.assert_allclose(info[key][i], inf[key], rtol=0, atol=RESIDUAL_TOL)
+                for key in ("substeps", "limit_hit_steps", "clf_active_steps", "termination_reason"):
+                    assert info[key][i] == inf[key], key
+                if term or trunc:
+                    ends.add((inf["termination_reason"], inf["substeps"]))
+            done = terminated | truncated
+        # Episodes ended within an agent step and at its end, so the robots' clocks parted.
+        assert any(k < vec.unwrapped.substeps for _, k in ends) and len(ends) > 1, ends
+        base = vec.unwrapped.envs[0].env
+        copy = pickle.loads(pickle.dumps(base))
+        try:
+            u = np.array([10.0, -5.0])
+            np.testing.assert_array_equal(copy.step(u)[0], base.step(u)[0])
+        finally:
+            copy.close()
+    finally:
+        vec.close()
+        for env in singles:
+            env.close()
