@@ -22,15 +22,16 @@ the first id, the issue's three ratios: native / floor, native / single, and nat
 residual id; the gain over the single env of each is native / single and subproc / single).
 
 ``--law`` first times the residual law of ``CartPoleTrackResidual-v0`` (the model-free PD-QP with a
-residual in u_ref) for N robots: one ``ResidualLaw.batch`` call against N scalar calls, at N = 4, 16, 64,
-256, on seeded states near the reference with residuals uniform in ±50 N (about a third of the CLF
-rows active). Medians of 300 calls, in µs per robot; this sets ``ResidualPDQPVectorEnv``'s
-``batch_rows``.
+residual in u_ref) for N robots at N = 4, 16, 64, 256, on seeded states near the reference with residuals
+uniform in ±50 N (a fifth to a half of the CLF rows active): one ``ResidualLaw.batch`` call, the vector env's
+three laws without per-call checks (numpy columns, Python rows, compiled), and N scalar calls (the anchor).
+Medians of 300 calls, in µs per robot; this sets ``ResidualPDQPVectorEnv``'s ``batch_rows``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -130,21 +131,42 @@ def median_us(fn, calls: int = 300) -> float:
 
 
 def time_law(rng) -> None:
-    """µs per robot of the residual law: one batched call against N scalar calls (module docstring)."""
+    """µs per robot of the residual law at N robots (module docstring): one ``ResidualLaw.batch`` call (with
+    its checks), ``ModelFreePDQP.batch_columns`` (numpy, without them), ``solve_rows`` (Python, row by row),
+    ``compiled_rows`` (Numba, when installed), against N scalar ``ResidualLaw`` calls (the anchor)."""
+    from pdqp_gym.qp import clf_box_jit
+
     env = gym.make("pdqp_gym/CartPoleTrackResidual-v0")
     env.reset(seed=0)
     law = env.unwrapped.law
-    head = ("N", "CLF active", "batch us/robot", "scalar us/robot", "scalar / batch")
-    print(" ".join(f"{h:>{w}s}" for h, w in zip(head, (5, 11, 15, 16, 15))))
+    ctrl = law.controller
+    head = ("N", "CLF active", "batch", "columns", "rows", "compiled", "scalar (anchor)", "scalar / best")
+    print("residual law, µs per robot, medians of 300 calls")
+    print(" ".join(f"{h:>{w}s}" for h, w in zip(head, (5, 11, 8, 8, 8, 9, 16, 14))))
     for n in (4, 16, 64, 256):
         t = np.full(n, 0.5)
         q, qd = rng.normal(0, 0.1, (n, 2)), rng.normal(0, 0.3, (n, 2))
         r = rng.uniform(-50, 50, (n, 2))
-        share = law.controller.batch(t, q, qd, r).clf_active.mean()
+        share = ctrl.batch(t, q, qd, r).clf_active.mean()
+        q_d, v_d, _ = ctrl.joint_reference.evaluate(0.5)
+        cols = np.array(q_d)[:, None], np.array(v_d)[:, None]
         rows = [(q[k].tolist(), qd[k].tolist(), r[k].tolist()) for k in range(n)]
+        lists = [v for v in zip(*rows)]
+        state = np.ascontiguousarray(np.hstack([q, qd]))
+        ref_rows = np.ascontiguousarray(np.tile(q_d, (n, 1))), np.ascontiguousarray(np.tile(v_d, (n, 1)))
+        x, xd, rt = q.T.copy(), qd.T.copy(), r.T.copy()
         batch = median_us(lambda t=t, q=q, qd=qd, r=r: law.batch(t, q, qd, r)) / n
+        columns = median_us(lambda x=x, xd=xd, rt=rt, cols=cols: ctrl.batch_columns(x, xd, *cols, rt)) / n
+        by_rows = median_us(lambda lists=lists, n=n: ctrl.solve_rows(lists[0], lists[1], [q_d] * n, [v_d] * n,
+                                                                      lists[2])) / n  # fmt: skip
+        compiled = math.nan
+        if clf_box_jit.AVAILABLE:
+            ctrl.compiled_rows(state, *ref_rows, r)  # compile (or load the cache) first
+            compiled = median_us(lambda s=state, ref=ref_rows, r=r: ctrl.compiled_rows(s, *ref, r)) / n
         scalar = median_us(lambda rows=rows: [law(0.5, a, b, c) for a, b, c in rows]) / n
-        print(f"{n:5d} {share:11.2f} {batch:15.2f} {scalar:16.2f} {scalar / batch:14.2f}x")
+        best = min(batch, columns, by_rows, compiled if math.isfinite(compiled) else math.inf)
+        print(f"{n:5d} {share:11.2f} {batch:8.2f} {columns:8.2f} {by_rows:8.2f} {compiled:9.2f} "
+              f"{scalar:16.2f} {scalar / best:13.1f}x")  # fmt: skip
     env.close()
     print()
 

@@ -28,8 +28,6 @@ from typing import Any
 
 import numpy as np
 
-from pdqp_gym.qp.clf_box import solve_clf_box
-
 INACTIVE = 0
 """Status of a row where λ = 0: clip(u_ref) satisfies the CLF row with δ = 0."""
 ACTIVE = 1
@@ -41,9 +39,6 @@ STATUS_NAMES = {INACTIVE: "clf_inactive", ACTIVE: "clf_active", INVALID: "fallba
 
 _ROUNDING = 8.0 * 2.220446049250313e-16
 """The scalar solver's threshold: a CLF residual this small relative to the row's terms is rounding."""
-SCALAR_ROWS = 12
-"""Up to this many active rows are solved by the scalar solver, one Python call each
-(``python benchmarks/qp_batch.py`` measures where the vectorised active path starts to pay)."""
 CHUNK = 2048
 """Active rows are solved in blocks of this many, so that the (rows, 2m, m) work arrays stay in cache."""
 
@@ -143,9 +138,6 @@ def solve_columns(
     if np.count_nonzero(active):
         rows_all = np.flatnonzero(active)
         status[rows_all] = ACTIVE
-        if rows_all.size <= SCALAR_ROWS:
-            _active_rows_scalar(rows_all, r, a, b, w, lim, u, delta)
-            return u, delta, status
         w = np.asarray(w, dtype=np.float64)
         for start in range(0, rows_all.size, CHUNK):
             rows = rows_all[start : start + CHUNK]
@@ -153,24 +145,6 @@ def solve_columns(
             lim_rows = lim if lim.shape[1] == 1 else lim[:, rows]
             u[:, rows], delta[rows] = _active_rows(r[:, rows], a[:, rows], b[rows], w_rows, lim_rows)
     return u, delta, status
-
-
-def _active_rows_scalar(rows: np.ndarray, r: np.ndarray, a: np.ndarray, b: np.ndarray, w: Any,
-                        lim: np.ndarray, u: np.ndarray, delta: np.ndarray) -> None:  # fmt: skip
-    """Solve the few active ``rows`` with the scalar solver :func:`pdqp_gym.qp.solve_clf_box` (bit for bit
-    its answer), writing u[:, rows] and δ[rows]: below :data:`SCALAR_ROWS` rows its Python floats cost less
-    than :func:`_active_rows`' some 80 numpy operations."""
-    r_rows, a_rows = r[:, rows].T.tolist(), a[:, rows].T.tolist()
-    b_rows = b[rows].tolist()
-    w_rows = [float(w)] * rows.size if np.ndim(w) == 0 else np.asarray(w)[rows].tolist()
-    lim_rows = [lim[:, 0].tolist()] * rows.size if lim.shape[1] == 1 else lim[:, rows].T.tolist()
-    out_u, out_delta = [], []
-    for args in zip(r_rows, a_rows, b_rows, w_rows, lim_rows):
-        u_k, delta_k, _, _ = solve_clf_box(*args)
-        out_u.append(u_k)
-        out_delta.append(delta_k)
-    u[:, rows] = np.array(out_u).T
-    delta[rows] = out_delta
 
 
 def _active_rows(r: np.ndarray, a: np.ndarray, b: np.ndarray, w: np.ndarray, lim: np.ndarray):
