@@ -8,7 +8,9 @@ have an input at its limit: both of the solver's branches are exercised.
 
 Per batch size N, interleaved round by round, medians over ``--rounds`` rounds:
 
-- ``solve_clf_box_batch`` on the whole batch, in one call [µs per problem];
+- ``solve_clf_box_batch`` on the whole batch, in one call [µs per problem]: compiled
+  (``pdqp_gym.qp.clf_box_jit``) when Numba is installed, else numpy;
+- its numpy solver (``solve_checked``) on the same batch, when Numba is installed;
 - the same batch split in two halves solved on 2 threads (numpy releases the GIL in its loops);
 - the scalar exact solver ``solve_clf_box`` in a Python loop over the rows [µs per problem];
 - the torch version (``pdqp_gym.qp.clf_box_torch``, float64 on the CPU, torch's own threads) when
@@ -31,8 +33,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import qpsolvers
 
-from pdqp_gym.qp import ClfBoxQP, solve_clf_box
-from pdqp_gym.qp.clf_box_batch import ACTIVE, solve_clf_box_batch
+from pdqp_gym.qp import ClfBoxQP, clf_box_jit, solve_clf_box
+from pdqp_gym.qp.clf_box_batch import ACTIVE, solve_checked, solve_clf_box_batch
 
 M, W, U_MAX = 4, 1000.0, 5.0
 SIZES = (1, 64, 1024, 16384)
@@ -47,6 +49,13 @@ def problems(n: int, seed: int = 0):
 def time_batch(u_ref, a, b) -> float:
     start = clock()
     solve_clf_box_batch(u_ref, a, b, W, np.full(M, U_MAX))
+    return clock() - start
+
+
+def time_numpy(u_ref, a, b) -> float:
+    lim = np.full(M, U_MAX)
+    start = clock()
+    solve_checked(u_ref, a, b, W, lim)
     return clock() - start
 
 
@@ -113,6 +122,8 @@ def main(argv: list[str] | None = None) -> None:
         for _ in range(args.rounds):
             for n, (u_ref, a, b) in batches.items():
                 samples.setdefault(("batch", n), []).append(time_batch(u_ref, a, b) / n)
+                if clf_box_jit.AVAILABLE:
+                    samples.setdefault(("batch, numpy", n), []).append(time_numpy(u_ref, a, b) / n)
                 if n >= 2:
                     samples.setdefault(("batch, 2 threads", n), []).append(
                         time_threads(pool, u_ref, a, b) / n
@@ -131,7 +142,7 @@ def main(argv: list[str] | None = None) -> None:
     header = "| method | " + " | ".join(f"N = {n:,}" for n in SIZES) + " |"
     print(header)
     print("|---" * (len(SIZES) + 1) + "|")
-    for method in ("batch", "batch, 2 threads", "torch (CPU)", "scalar loop"):
+    for method in ("batch", "batch, numpy", "batch, 2 threads", "torch (CPU)", "scalar loop"):
         if ("batch", SIZES[0]) in med and (method, SIZES[-1]) not in med:
             continue
         cells = [f"{med[(method, n)]:.3g} µs ({1e6 / med[(method, n)]:,.0f}/s)" if (method, n) in med else "–"

@@ -14,6 +14,11 @@ the root's segment, and φ = 0 is solved on that segment in closed form. There i
 in Python: every step is one numpy operation on an (m, N) or (2m, m, N) array (:func:`solve_columns`:
 the batch on the last axis, where numpy's loops are fast).
 
+With Numba installed (the ``fast`` extra), :func:`solve_clf_box_batch` runs the scalar solver's own
+arithmetic compiled, one row after the other in machine code (:func:`pdqp_gym.qp.clf_box_jit.solve_batch`:
+each valid row bit for bit :func:`pdqp_gym.qp.solve_clf_box`, the fallback rows as here). Without it, and
+in :func:`solve_columns` (the controllers' batches), the numpy solver below runs.
+
 numpy's fixed cost per operation (a few µs) makes one call for few problems slower than the scalar
 solver in a loop. ``python benchmarks/qp_batch.py`` measures where it pays (m = 4, load average 8–11):
 at N = 64, 11.6 µs per problem against 3.1 for the scalar loop; at N = 1,024, 1.22 µs against 3.26.
@@ -27,6 +32,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
+from pdqp_gym.qp import clf_box_jit
 
 INACTIVE = 0
 """Status of a row where λ = 0: clip(u_ref) satisfies the CLF row with δ = 0."""
@@ -87,7 +94,13 @@ def solve_clf_box_batch(
         ValueError: mismatched shapes, or a weight or limit that is not finite and > 0 (these
             describe the whole batch; non-finite *problem data* only flags its own row).
     """
-    return solve_checked(*_as_batch(u_ref, psi1, psi0, delta_weight, u_max))
+    u_ref, psi1, psi0, w, lim = _as_batch(u_ref, psi1, psi0, delta_weight, u_max)
+    if clf_box_jit.AVAILABLE:  # the scalar solver's arithmetic, compiled, one row after the other
+        n_rows, m = u_ref.shape
+        c = np.ascontiguousarray
+        return clf_box_jit.solve_batch(c(u_ref), c(psi1), c(psi0), c(np.broadcast_to(w, (n_rows,))),
+                                       c(np.broadcast_to(lim, (n_rows, m))))  # fmt: skip
+    return solve_checked(u_ref, psi1, psi0, w, lim)
 
 
 def solve_checked(
