@@ -9,6 +9,17 @@ from pdqp_gym.qp import QPError, solve_clf_box
 from pdqp_gym.qp.clf_box_batch import ACTIVE, INACTIVE, INVALID, STATUS_NAMES, solve_clf_box_batch
 
 
+@pytest.fixture(autouse=True, params=["compiled", "numpy"])
+def backend(request, monkeypatch):
+    """Every test on both solvers of ``solve_clf_box_batch``: compiled (Numba) and numpy."""
+    from pdqp_gym.qp import clf_box_jit
+
+    if request.param == "compiled" and not clf_box_jit.AVAILABLE:
+        pytest.skip("Numba (the 'fast' extra) is not installed")
+    monkeypatch.setattr(clf_box_jit, "AVAILABLE", request.param == "compiled")
+    return request.param
+
+
 def scalar_rows(u_ref, a, b, w, u_max):
     """The scalar solver on each row: (u, δ, status names)."""
     w = np.broadcast_to(w, (len(b),))
