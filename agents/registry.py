@@ -79,6 +79,41 @@ def shipped_path(name: str, robot: str) -> Path:
     return path
 
 
+def trained_on(name: str, robot: str) -> str | None:
+    """The base env id the shipped agent ``name`` of ``robot`` was trained on (the env under its residual
+    id, :data:`pdqp_gym.wrappers.registration.RESIDUAL_BASES`), read from its portable export; None when
+    the export records no residual id the package knows."""
+    import json
+
+    from pdqp_gym.wrappers.registration import RESIDUAL_BASES
+
+    export = _data_dir() / robot / f"{name}.policy.json"
+    if not export.is_file():
+        return None
+    return RESIDUAL_BASES.get(json.loads(export.read_text()).get("agent", {}).get("env_id"))
+
+
+def listed_on(name: str, robot: str, env_id: str) -> bool:
+    """Whether evaluation lists the shipped agent ``name`` on ``env_id`` by default.
+
+    It is listed on the env it was trained on. On another env of its robot it is listed only if both
+    envs list shipped agents (``lists_shipped_agents``: the envs of one task family, e.g. the cart-pole's
+    regulation and tracking, or the pinned ``Biped5Step-v0`` and ``-v1``). So an agent trained on the
+    honest ``Biped5Step-v2`` is listed there only, and the ``Biped5Step-v1`` agents are not listed on it.
+    """
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    def lists(env: str) -> bool:
+        entry = gym.spec(env).entry_point
+        return bool((load_env_creator(entry) if isinstance(entry, str) else entry).lists_shipped_agents)
+
+    base = trained_on(name, robot)
+    if base == env_id:
+        return True
+    return lists(env_id) and (base is None or lists(base))
+
+
 def parse_spec(spec: str) -> tuple[str, str | None, str | None]:
     """``(name, algo or None, path or None)`` of a controller spec; ``ValueError`` if malformed."""
     if not isinstance(spec, str) or not spec.startswith(PREFIX):

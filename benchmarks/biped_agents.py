@@ -333,11 +333,8 @@ def training_record(task: str, runs_dir: Path) -> str:
 
 def ship(runs_dir: Path) -> None:
     """Copy the runs that meet :data:`SHIP_RULE` into agents/data/biped5/ with their portable export and
-    the record of how they were made, where their base env lists shipped agents."""
-    import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
-
-    import pdqp_gym  # noqa: F401
+    the record of how they were made. Evaluation lists a shipped agent on the env it was trained on
+    (``pdqp_gym.agents.registry.listed_on``), so the one-step agent runs on ``Biped5Step-v2`` only."""
 
     for name, (task, _) in RUNS.items():
         path = FIGURES / f"biped_agents_{task}_episodes.csv"
@@ -353,13 +350,6 @@ def ship(runs_dir: Path) -> None:
         )
         if not ok:
             print(f"{name}: does not meet '{SHIP_RULE[task]}'; not shipped")
-            continue
-        base = gym.spec(BASE_ENVS[task])
-        if not load_env_creator(base.entry_point).lists_shipped_agents:
-            # The registry lists a robot's shipped agents on every env of the robot that lists any: this
-            # agent (step clock in its observation) would be listed on the pinned v0/v1, where it cannot run.
-            print(f"{name}: meets '{SHIP_RULE[task]}', but {base.id} lists no shipped agents "
-                  "(lists_shipped_agents = False); not shipped")  # fmt: skip
             continue
         ra.ship_agent(name, src, "biped5", runs_dir)
     ra.write_data_readme()

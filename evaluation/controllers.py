@@ -59,11 +59,16 @@ def trusting(specs: list[str], trust: bool):
     return trusted(sorted({f for f in map(agent_file, specs) if f}))
 
 
-def available(robot: str, agents: bool = True) -> list[str]:
-    """Every registered name for ``robot``: the paper's controllers, then the shipped agents (unless
-    ``agents`` is False: on an env whose ``lists_shipped_agents`` is False, because they were trained
-    on another task)."""
-    return baselines.available(robot) + (baselines.available(robot, kind="agent") if agents else [])
+def available(robot: str, env_id: str | None = None) -> list[str]:
+    """Every registered name for ``robot``: the paper's controllers, then the shipped agents; with
+    ``env_id``, only the agents evaluation lists on that env (``pdqp_gym.agents.registry.listed_on``: the
+    env they were trained on, and the envs of its task family)."""
+    agents = baselines.available(robot, kind="agent")
+    if env_id is not None and agents:
+        from pdqp_gym.agents.registry import listed_on
+
+        agents = [a for a in agents if listed_on(a, robot, env_id)]
+    return baselines.available(robot) + agents
 
 
 def validate_name(spec: str) -> None:

@@ -302,8 +302,8 @@ class Sweep:
         name: a label for the leaderboard and the default output folder.
         controllers: controller specs, or ``None`` for every controller available for each env's
             robot (registry, then shipped agents, these only on the envs that list them:
-            ``lists_shipped_agents``). Named controllers run on the envs whose robot they support; a
-            name supported by none of the envs is an error.
+            ``pdqp_gym.agents.registry.listed_on``). Named controllers run on the envs whose robot
+            they support; a name supported by none of the envs is an error.
         envs: env ids (short names accepted), or ``None`` for the newest version of every task.
         mass_scales: true-inertia multipliers.
         seeds: env seeds.
@@ -403,8 +403,7 @@ class Sweep:
         episodes: list[Episode] = []
         for env_id in envs:
             robot = robots[env_id]
-            listed = env_class(env_id).lists_shipped_agents
-            specs = controllers.available(robot, listed) if self.controllers is None else self.controllers
+            specs = controllers.available(robot, env_id) if self.controllers is None else self.controllers
             kwargs = self.env_kwargs_for(env_id)
             for spec in specs:
                 if not controllers.supports(spec, robot):

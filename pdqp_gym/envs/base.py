@@ -179,8 +179,9 @@ class PyBulletRobotEnv(gym.Env[np.ndarray, np.ndarray]):
     residual_scales: ClassVar[ObservationScales] = ObservationScales()
     """Divisors of the residual agents' observation."""
     lists_shipped_agents: ClassVar[bool] = True
-    """Whether evaluation lists the shipped learned agents on this env by default (False where they
-    were trained on another task)."""
+    """Whether evaluation lists, by default, the shipped learned agents trained on another env of this task
+    family (False where those were trained on another task); an agent trained on this env is listed here
+    either way (``pdqp_gym.agents.registry.listed_on``)."""
     reference: Any
     """What the controllers track (set by the task's constructor)."""
     motor_joints: ClassVar[tuple[int, ...] | None] = None

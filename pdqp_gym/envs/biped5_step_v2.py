@@ -138,8 +138,9 @@ class Biped5StepV2Env(PyBulletRobotEnv):
     Success is ``"step_complete"`` (:meth:`is_success`, also ``info["is_success"]``); the residual view's
     tracking σ is 0.1 rad and its observation adds the phase-parameterised output error y, ẏ
     (``residual_features``); ``reference`` is the gait, whose name selects the controllers' documented
-    defaults (the walking gait's: ``pdqp_gym.baselines.defaults.BIPED5_WALK``). The shipped learned
-    agents were trained on ``Biped5Step-v1``: evaluation lists them there only (``lists_shipped_agents``).
+    defaults (the walking gait's: ``pdqp_gym.baselines.defaults.BIPED5_WALK``). The v1 learned
+    agents were trained on ``Biped5Step-v1``: evaluation lists them there only (``lists_shipped_agents``);
+    ``residual_ppo_step_v2``, trained on this env's residual view, is listed here.
 
     ## Arguments
     ``gait`` (a ``Biped5Gait``; default ``walking_gait()``; a gait without a phase domain gets [0, T]),

@@ -135,8 +135,9 @@ class Biped5WalkEnv(PyBulletRobotEnv):
     tracking σ is 0.1 rad and its observation adds the phase-parameterised output error y, ẏ of the
     current stance leg (``residual_features``); ``reference`` is the gait, whose name selects the
     controllers' documented defaults (the walking gait's: ``pdqp_gym.baselines.defaults.BIPED5_WALK``,
-    with the model-free PD-QP on the step clock). The shipped learned agents were trained on
-    ``Biped5Step-v1``: evaluation lists them there only (``lists_shipped_agents``).
+    with the model-free PD-QP on the step clock). The v1 learned agents were trained on
+    ``Biped5Step-v1``: evaluation lists them there only (``lists_shipped_agents``); no shipped agent was
+    trained on the walk.
 
     ## Arguments
     ``gait`` (a ``Biped5Gait`` with a periodic step; default ``walking_gait()``), ``friction`` μ (0.8),

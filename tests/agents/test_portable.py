@@ -18,7 +18,7 @@ import pdqp_gym  # noqa: F401
 import pdqp_gym.agents
 from pdqp_gym.agents import make_controller, portable
 from pdqp_gym.agents.export import ExportError, export_file, policy_spec
-from pdqp_gym.agents.registry import shipped_path
+from pdqp_gym.agents.registry import shipped_path, trained_on
 
 NAMES = ("residual_ppo", "residual_ppo_torque", "residual_ppo_raw")
 SHIPPED = [(robot, name) for robot in ("cartpole", "biped5") for name in NAMES]
@@ -62,7 +62,7 @@ def episode(robot: str, name: str, mass_scale: float, seeds=(0,), sb3: bool = Fa
     """
     from stable_baselines3 import PPO
 
-    env = gym.make(ENVS[robot], mass_scale=mass_scale)
+    env = gym.make(trained_on(name, robot) or ENVS[robot], mass_scale=mass_scale)  # its own base env
     ctrl = make_controller(name, env)
     assert ctrl.info["format"] == "portable"
     if sb3:

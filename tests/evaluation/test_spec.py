@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from pdqp_gym import baselines
+from pdqp_gym.agents.registry import listed_on, trained_on
 from pdqp_gym.envs import ENV_IDS
 from pdqp_gym.evaluation import SpecError, Sweep, preset
 from pdqp_gym.evaluation.spec import (
@@ -94,8 +95,10 @@ def test_plan_takes_the_controllers_from_the_registry():
         ran = sorted(e.controller for e in episodes if e.env == env_id)
         # the registry's controllers, then the shipped agents (registered into the same registry)
         robot = robot_of(env_id)
-        agents = baselines.available(robot, kind="agent") if env_class(env_id).lists_shipped_agents else []
+        agents = [a for a in baselines.available(robot, kind="agent") if listed_on(a, robot, env_id)]
         assert ran == sorted(baselines.available(robot) + agents)
+        if not env_class(env_id).lists_shipped_agents:  # the honest bipeds: only agents trained on them
+            assert all(trained_on(a, robot) == env_id for a in agents)
     named = Sweep(
         controllers=["pd"], envs=["CartPole-v0", "CartPoleTrack-v0"], mass_scales="1,3", seeds="0-2"
     )
@@ -218,3 +221,30 @@ def test_the_quick_preset_keeps_the_arm_short():
     assert Sweep.from_dict({"seed_limits": {"ArmTrack-v0": 1}}).seeds_for("pdqp_gym/ArmTrack-v0") == [0]
     # Seeds given explicitly run on every env.
     assert Sweep.from_dict({"seeds": "0-3"}, quick).seeds_for("pdqp_gym/ArmTrack-v0") == [0, 1, 2, 3]
+
+
+def test_shipped_agents_are_listed_on_their_own_task_family_only():
+    # Cart-pole agents trained on the tracking task run on regulation too (both list shipped agents).
+    assert trained_on("residual_ppo", "cartpole") == "pdqp_gym/CartPoleTrack-v0"
+    assert listed_on("residual_ppo", "cartpole", "pdqp_gym/CartPole-v0")
+    # The v1 biped agents: on the pinned v0 and v1, not on the honest step or walk.
+    assert trained_on("residual_ppo", "biped5") == "pdqp_gym/Biped5Step-v1"
+    assert listed_on("residual_ppo", "biped5", "pdqp_gym/Biped5Step-v0")
+    assert not listed_on("residual_ppo", "biped5", "pdqp_gym/Biped5Step-v2")
+    assert not listed_on("residual_ppo", "biped5", "pdqp_gym/Biped5Walk-v0")
+    # An unknown name has no export: listed by the env's own flag only.
+    assert trained_on("no_such_agent", "biped5") is None
+    assert not listed_on("no_such_agent", "biped5", "pdqp_gym/Biped5Step-v2")
+
+
+def test_residual_bases_name_the_env_each_residual_id_wraps():
+    import gymnasium as gym
+
+    from pdqp_gym.wrappers.registration import RESIDUAL_BASES
+
+    for residual_id, base_id in RESIDUAL_BASES.items():
+        env = gym.make(residual_id)
+        try:
+            assert type(env.unwrapped.env.unwrapped) is env_class(base_id)
+        finally:
+            env.close()
