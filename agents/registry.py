@@ -234,7 +234,12 @@ def make_controller(spec: str, env: Any, trust: bool = False):
     try:
         ctrl = baselines.make(ctrl_name, env, **overrides)
     except ValueError:
-        ctrl = default_controller(env, ctrl_name)  # raises the explanatory error
+        try:
+            ctrl = default_controller(env, ctrl_name)  # raises the explanatory error
+        except ValueError as exc:
+            raise ValueError(f"{path} cannot run on this env: {exc} [trained on "
+                             f"{meta.get('env_id', 'an unrecorded env')}; this env is {env_name(env)}]"
+                             ) from None  # fmt: skip
     observer = ctrl if ctrl_name == "mf_pdqp" else default_controller(env)
     action_dim = int(cfg.get("action_dim", len(cfg["u_max"])))
     observation = observation_for(env, observer, cfg["previews"], action_dim=action_dim)

@@ -68,3 +68,25 @@ def test_v1_biped_agent_on_the_honest_bipeds_names_both_envs(envs, env_id, expec
     """The residual views: the observation shapes differ; the base envs: the layouts (the step clock)."""
     with pytest.raises(ValueError, match=expected + TRAINED_ON + env_id + r"\]"):
         make_controller(V1_AGENT, envs(env_id))
+
+
+@pytest.mark.parametrize(
+    "env_id, expected",
+    [("pdqp_gym/Biped5Step-v1", r"another observation layout .* entry 54 is 'step_phase' in training"),
+     ("pdqp_gym/Biped5Step-v0", r"cannot run on this env: .*mf_pdqp.* no actuated-joint reference")],
+)  # fmt: skip
+def test_honest_step_agent_on_the_pinned_bipeds_names_both_envs(envs, env_id, expected):
+    """The shipped agent trained on Biped5Step-v2's view needs the step clock, which v1 does not have; v0's
+    placeholder gait has no reference for its model-free PD-QP at all."""
+    expected += r".*\[trained on pdqp_gym/Biped5StepResidual-v1; this env is "
+    with pytest.raises(ValueError, match=expected + env_id + r"\]"):
+        make_controller("residual_ppo_step_v2", envs(env_id))
+
+
+def test_honest_step_agent_runs_on_the_env_it_was_trained_for(envs):
+    env = envs("pdqp_gym/Biped5Step-v2")
+    ctrl = make_controller("residual_ppo_step_v2", env)
+    _, info = env.reset(seed=0)
+    ctrl.reset()
+    u = ctrl(info["t"], info["q"], info["qd"])
+    assert u.shape == (4,) and bool((abs(u) <= env.unwrapped.u_max + 1e-12).all())
