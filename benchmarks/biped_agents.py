@@ -18,6 +18,11 @@ says how many steps it took).
 
 - ``residual_ppo_walk``: ``pdqp_gym/Biped5WalkResidual-v0``, 200 000 env steps.
 - ``residual_ppo_step_v2``: ``pdqp_gym/Biped5StepResidual-v1``, 100 000 env steps.
+- ``residual_ppo_walk_long``: the walk run again with a larger budget, fixed before it was trained: the
+  same protocol and hyperparameters, except two envs in SB3's ``SubprocVecEnv`` (``--n-envs 2 --vec
+  subproc``: one per core, so each PPO update sees 2 × 1024 agent steps) and as many env steps as fit in
+  35 minutes (``--steps 600000 --max-minutes 35``: the cap, not the step count, is meant to stop it).
+  It is a larger budget, not a tuned default; ``residual_ppo_walk`` stays the first run as it was.
 
 ``evaluate`` runs, in the harness's loop (the controller at every physics step of the base env, the
 same loop as ``benchmarks/residual_agents.py``), ``mf_pdqp``, ``mb_pdqp`` and the runs on
@@ -68,8 +73,10 @@ COMMON = ["--algo", "ppo", "--mode", "reference", "--seed", "0", "--n-envs", "1"
 RUNS = {
     "residual_ppo_walk": ("walk", ["--env", "pdqp_gym/Biped5WalkResidual-v0", "--steps", "200000"]),
     "residual_ppo_step_v2": ("step", ["--env", "pdqp_gym/Biped5StepResidual-v1", "--steps", "100000"]),
-}
-"""name -> (task, the flags that differ from :data:`COMMON`)."""
+    "residual_ppo_walk_long": ("walk", ["--env", "pdqp_gym/Biped5WalkResidual-v0", "--steps", "600000",
+                                        "--n-envs", "2", "--vec", "subproc", "--max-minutes", "35"]),
+}  # fmt: skip
+"""name -> (task, the flags that differ from :data:`COMMON`; they come after it, so they override it)."""
 BASE_ENVS = {"walk": "pdqp_gym/Biped5Walk-v0", "step": "pdqp_gym/Biped5Step-v2"}
 CONTROLLERS = ["mf_pdqp", "mb_pdqp"]
 TEST_SEEDS = ra.TEST_SEEDS
@@ -87,7 +94,7 @@ def train(runs_dir: Path, only: list[str] | None) -> None:
         if only and name not in only:
             continue
         out = runs_dir / name
-        cmd = ra.pending(name, out, ["nice", "-n", "10", str(exe), *flags, *COMMON])
+        cmd = ra.pending(name, out, ["nice", "-n", "10", str(exe), *COMMON, *flags])
         if cmd is None:
             continue
         out.parent.mkdir(parents=True, exist_ok=True)
