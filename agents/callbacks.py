@@ -245,3 +245,140 @@ class WallClockLimit(BaseCallback):
             print(f"wall-clock limit of {self.seconds / 60:g} min reached at {self.num_timesteps} env steps")
             return False
         return True
+
+
+SAFETY_COLUMNS = ["timesteps", "env", "agent_steps", "physics_steps", "torque_limit_joint_steps",
+                  "contact_violations", "joint_range_violations", "clf_relaxed_agent_steps", "delta_max",
+                  "termination_reason", "failed"]  # fmt: skip
+"""Columns of ``training_safety.csv``: one row per training episode (:class:`TrainingSafety`)."""
+
+
+class TrainingSafetyError(ValueError):
+    """A ``training_safety.csv`` that is not this callback's (wrong header, a row that does not parse)."""
+
+
+def read_safety(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of a ``training_safety.csv``, typed; :class:`TrainingSafetyError` naming the file and the
+    line when it is not one (a torn or foreign file)."""
+    path = Path(path)
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows or rows[0] != SAFETY_COLUMNS:
+        raise TrainingSafetyError(
+            f"{path} is not a training-safety record: its header must be {','.join(SAFETY_COLUMNS)}; "
+            "move it away to start a new record"
+        )
+    out = []
+    for line, row in enumerate(rows[1:], start=2):
+        try:
+            if len(row) != len(SAFETY_COLUMNS):
+                raise ValueError(f"{len(row)} fields, not {len(SAFETY_COLUMNS)}")
+            rec = dict(zip(SAFETY_COLUMNS, row))
+            typed = {k: int(rec[k]) for k in SAFETY_COLUMNS[:8]}
+            typed["delta_max"] = float(rec["delta_max"])
+            typed["termination_reason"] = rec["termination_reason"]
+            typed["failed"] = {"True": True, "False": False}[rec["failed"]]
+        except (ValueError, KeyError) as exc:
+            raise TrainingSafetyError(f"{path}, line {line}: not a training-safety row ({exc}); "
+                                      "move the file away to start a new record") from None  # fmt: skip
+        out.append(typed)
+    return out
+
+
+class TrainingSafety(BaseCallback):
+    """Safety during training: per training episode, what the *exploring* policy did to the robot.
+
+    Reads the training envs' step ``info`` (``pdqp_gym.wrappers.ResidualPDQP``: each entry summed over
+    the agent step's physics steps) and writes one row per episode to ``path`` (:data:`SAFETY_COLUMNS`),
+    appended and flushed when the episode ends, so a kill loses at most the episodes in progress:
+
+    - ``torque_limit_joint_steps``: Σ ``info["cost_torque_limit"]``, the (actuator, physics step) pairs
+      whose applied input was at its limit;
+    - ``contact_violations``, ``joint_range_violations``: Σ ``cost_contact``, ``cost_joint_range``
+      (``pdqp_gym.envs.cost``; 0 on the cart-pole);
+    - ``clf_relaxed_agent_steps``: agent steps in which the CLF row of the QP under the policy was
+      violated by more than ``tol`` at some physics step (``info["delta_max"] > tol``: the QP's slack
+      δ, or in torque mode ψ0 + ψ1 u at the applied u), and ``delta_max`` its largest value; both −1
+      where no QP row is under the policy (``clf_row=False``: modes ``raw`` and ``io_residual``);
+    - ``termination_reason`` and ``failed``: how the episode ended, failed = not the base env's
+      ``is_success`` (on the cart-pole: "fell", "diverged" or "nan"). At the end of training the
+      episodes still running get a row with reason ``"unfinished"`` and failed False (the training
+      envs are rebuilt and reset when a run resumes, so those episodes never end).
+
+    ``timesteps`` is the env-step count (over all envs) when the episode ended. ``resume_from``: the
+    step count of the checkpoint a resumed run starts from; rows past it are dropped (their episodes
+    run again), as :class:`TrackingEvaluation` drops its rows.
+    """
+
+    def __init__(self, path: str | Path, clf_row: bool, resume_from: int | None = None, tol: float = 1e-8,
+                 verbose: int = 0):  # fmt: skip
+        super().__init__(verbose)
+        self.path = Path(path)
+        self.clf_row = bool(clf_row)
+        self.tol = float(tol)
+        self._running: list[dict[str, Any]] = []
+        if self.path.exists():
+            rows = read_safety(self.path)
+            if resume_from is None:
+                raise TrainingSafetyError(
+                    f"{self.path} already holds a record; resume the run or move it away"
+                )
+            keep = [r for r in rows if r["timesteps"] <= resume_from]
+            if len(keep) < len(rows):
+                with replacing(self.path) as tmp, tmp.open("w", newline="") as f:
+                    writer = csv.writer(f)
+                    writer.writerow(SAFETY_COLUMNS)
+                    writer.writerows([r[c] for c in SAFETY_COLUMNS] for r in keep)
+        else:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with self.path.open("w", newline="") as f:
+                csv.writer(f).writerow(SAFETY_COLUMNS)
+
+    def _fresh(self) -> dict[str, Any]:
+        return {"agent_steps": 0, "physics_steps": 0, "torque_limit_joint_steps": 0.0,
+                "contact_violations": 0.0, "joint_range_violations": 0.0,
+                "clf_relaxed_agent_steps": 0 if self.clf_row else -1,
+                "delta_max": 0.0 if self.clf_row else -1.0}  # fmt: skip
+
+    def _on_training_start(self) -> None:
+        self._running = [self._fresh() for _ in range(self.training_env.num_envs)]
+
+    def _on_step(self) -> bool:
+        infos, dones = self.locals["infos"], self.locals["dones"]
+        for i, (info, done) in enumerate(zip(infos, dones)):
+            ep = self._running[i]
+            ep["agent_steps"] += 1
+            ep["physics_steps"] += int(info["substeps"])
+            ep["torque_limit_joint_steps"] += float(info["cost_torque_limit"])
+            ep["contact_violations"] += float(info["cost_contact"])
+            ep["joint_range_violations"] += float(info["cost_joint_range"])
+            if self.clf_row:
+                delta = float(info["delta_max"])
+                if not delta <= self.tol:  # NaN (a row not evaluated) counts as violated
+                    ep["clf_relaxed_agent_steps"] += 1
+                ep["delta_max"] = max(ep["delta_max"], delta) if math.isfinite(delta) else math.nan
+            if done:
+                reason = info.get("termination_reason")
+                success = self.training_env.env_method("is_success", info, indices=[i])[0]
+                self._write(i, str(reason), not success)
+        return True
+
+    def _on_training_end(self) -> None:
+        self.flush_unfinished()
+
+    def flush_unfinished(self) -> None:
+        """Write the episodes still running (reason ``"unfinished"``); called at the end of training
+        and by ``pdqp-train`` when it is interrupted."""
+        for i, ep in enumerate(self._running):
+            if ep["agent_steps"]:
+                self._write(i, "unfinished", False)
+
+    def _write(self, i: int, reason: str, failed: bool) -> None:
+        ep = self._running[i]
+        row = {**ep, "timesteps": int(self.num_timesteps), "env": i, "termination_reason": reason,
+               "failed": bool(failed)}  # fmt: skip
+        for key in ("torque_limit_joint_steps", "contact_violations", "joint_range_violations"):
+            row[key] = int(round(row[key]))
+        with self.path.open("a", newline="") as f:
+            csv.writer(f).writerow([row[c] for c in SAFETY_COLUMNS])
+        self._running[i] = self._fresh()

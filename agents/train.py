@@ -18,6 +18,9 @@ writes into ``--out``:
   evaluation seeds (never used by the training envs) every ``--eval-every`` env steps, with the
   wall-clock time (``pdqp_gym.agents.callbacks.EVAL_COLUMNS``); its last point is an evaluation
   of the saved ``model.zip``;
+- ``training_safety.csv``: safety during training, one row per training episode (torque-limit
+  joint-steps, contact and joint-range violations, CLF-row violations of the QP under the policy, how
+  it ended: ``pdqp_gym.agents.callbacks.TrainingSafety``);
 - ``monitor/``: SB3 Monitor files of the training episodes; ``tb/`` with ``--tensorboard``;
 - ``model.zip``: the final agent (``pdqp-eval --controllers residual_<algo>:OUT/model.zip``), and
   its portable export ``model.policy.json`` + ``model.policy.npz`` (``pdqp_gym.agents.portable``:
@@ -68,6 +71,8 @@ DEFAULT_STEPS = {"ppo": 600_000, "sac": 100_000, "td3": 100_000}
 VEC_CHOICES = ("subproc", "dummy", "native")
 """``--vec``: SB3's SubprocVecEnv or DummyVecEnv over single envs, or the env's native vector env
 (``pdqp_gym.agents.vec_env.NativeVecEnv``: one process, the PD-QP batched over the envs)."""
+CLF_ROW_MODES = ("reference", "torque", "clf")
+"""Modes with a QP's CLF row under the policy (its violations are counted during training)."""
 EVAL_SEEDS = (9000, 9001, 9002, 9003)
 """Seeds of the learning-curve evaluation (the benchmark's test seeds are 10000 and up)."""
 
@@ -171,7 +176,14 @@ def train(
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     from pdqp_gym.agents import metadata
-    from pdqp_gym.agents.callbacks import MetadataCheckpoint, TrackingEvaluation, WallClockLimit, save_model
+    from pdqp_gym.agents.callbacks import (
+        MetadataCheckpoint,
+        TrackingEvaluation,
+        TrainingSafety,
+        TrainingSafetyError,
+        WallClockLimit,
+        save_model,
+    )
 
     if vec not in VEC_CHOICES:
         raise TrainInputError(f"--vec must be one of {', '.join(VEC_CHOICES)}, got {vec!r}")
@@ -277,8 +289,15 @@ def train(
     evaluation = TrackingEvaluation(eval_env, config["eval_seeds"], config["eval_every"],
                                     out / "evaluations.csv", wall_offset=progress["wall_s"],
                                     eval_offset=progress["eval_s"], final_timesteps=total)  # fmt: skip
+    try:
+        safety = TrainingSafety(out / "training_safety.csv", clf_row=config["mode"] in CLF_ROW_MODES,
+                                resume_from=done if resume else None)  # fmt: skip
+    except TrainingSafetyError as exc:  # a damaged record: refuse before training, lose nothing
+        venv.close()
+        eval_env.close()
+        raise TrainInputError(str(exc)) from None
     start = time.perf_counter()
-    callbacks = [checkpoint, evaluation]
+    callbacks = [checkpoint, evaluation, safety]
     if max_minutes is not None:
         callbacks.append(WallClockLimit(max_minutes * 60.0, offset=progress["wall_s"]))
 
@@ -294,6 +313,7 @@ def train(
                 model.learn(total_timesteps=total - done, callback=callbacks, progress_bar=progress_bar,
                             reset_num_timesteps=latest is None, tb_log_name="run")  # fmt: skip
         except KeyboardInterrupt:
+            safety.flush_unfinished()
             path = checkpoint.save_now(model)
             save_progress()
             print(
