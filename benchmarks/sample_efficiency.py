@@ -46,6 +46,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import residual_agents as ra  # noqa: E402  (ci95, load_average)
 
+from pdqp_gym.agents.callbacks import EVAL_COLUMNS, SAFETY_COLUMNS  # noqa: E402, F401
+
 FIGURES = ROOT / "docs" / "figures"
 PREFIX = "sample_efficiency_cartpole"
 ENV_ID = "pdqp_gym/CartPoleTrackResidual-v0"
@@ -66,6 +68,17 @@ QP_MODES = ("reference", "clf")
 """Modes whose applied input is a QP's solution (the QP-filtered agents); ``io_residual`` clips IO
 linearisation and ``raw`` clips the policy's torque."""
 LINES = ("mf_pdqp", "mb_pdqp", "io_qp")
+ROUND_TWO = {"raw": "residual_ppo_raw_1env", "raw_clfreward": "residual_ppo_raw_clfreward",
+             "reference": "residual_ppo_reference_1env", "clf": "residual_ppo_clf",
+             "io_residual": "residual_ppo_io_residual"}  # fmt: skip
+"""Mode -> round two's seed-0 run of the same protocol (``benchmarks/published_modes.py``, its folder
+``runs/agents2/<name>``; its ``--max-minutes 15`` cap was not reached). ``evaluate --round-two DIR``
+uses it as seed 0 where this study's own seed-0 run is not done. Those runs predate the
+training-safety record: their training falls come from their SB3 Monitor files (an episode shorter
+than :data:`HORIZON` agent steps ended in a fall or divergence), their torque-limit and CLF counts
+are missing."""
+HORIZON = 500
+"""Agent steps of a full cart-pole episode (10 s at 50 Hz)."""
 EARLY = 50_000
 """Training falls are also counted over the first EARLY env steps."""
 
@@ -89,8 +102,6 @@ def command(runs: Path, mode: str, seed: int, exe: str = "pdqp-train", steps: in
 
 def read_curve(path: Path) -> list[dict]:
     """A run's ``evaluations.csv``, typed (``StudyError`` naming the file and line if it does not parse)."""
-    from pdqp_gym.agents.callbacks import EVAL_COLUMNS
-
     with path.open(newline="") as f:
         rows = list(csv.reader(f))
     if not rows or rows[0] != EVAL_COLUMNS:
@@ -112,12 +123,35 @@ def read_curve(path: Path) -> list[dict]:
 
 
 def read_safety(path: Path) -> list[dict]:
+    """A run's ``training_safety.csv``; without one (a run older than the record), the falls of its SB3
+    Monitor files, with the other counts NaN (:data:`ROUND_TWO`)."""
     from pdqp_gym.agents.callbacks import TrainingSafetyError, read_safety
 
+    if not path.is_file():
+        return monitor_rows(path.parent)
     try:
         return read_safety(path)
     except TrainingSafetyError as exc:
         raise StudyError(f"{exc} (or delete {path.parent} to train that run again)") from None
+
+
+def monitor_rows(folder: Path) -> list[dict]:
+    """Training episodes from the SB3 Monitor files of a 1-env run: length, end step, fell or not."""
+    lengths = []
+    for path in sorted((folder / "monitor").glob("part*/*.monitor.csv")):
+        with path.open() as f:
+            next(f)  # the Monitor's JSON header line
+            try:
+                lengths += [int(r["l"]) for r in csv.DictReader(f)]
+            except (KeyError, ValueError, TypeError) as exc:
+                raise StudyError(f"{path} is not an SB3 Monitor file ({exc!r})") from None
+    if not lengths:
+        raise StudyError(f"{folder} has neither training_safety.csv nor Monitor files")
+    nan = math.nan
+    return [{"timesteps": int(end), "agent_steps": n, "failed": n < HORIZON, "torque_limit_joint_steps": nan,
+             "contact_violations": nan, "clf_relaxed_agent_steps": nan, "delta_max": nan,
+             "termination_reason": "time_limit" if n >= HORIZON else "fell or diverged"}
+            for n, end in zip(lengths, np.cumsum(lengths))]  # fmt: skip
 
 
 def state(out: Path, steps: int = STEPS) -> str:
@@ -186,7 +220,8 @@ def run_totals(mode: str, seed: int, out: Path) -> dict:
     rows = read_safety(out / "training_safety.csv")
     curve = read_curve(out / "evaluations.csv")
     bench = out / "benchmark_run.json"
-    attempts = json.loads(bench.read_text())["attempts"] if bench.is_file() else []
+    record = json.loads(bench.read_text()) if bench.is_file() else {"attempts": []}
+    attempts = record.get("attempts", [record])  # round two's file is one attempt
     agent_steps = sum(r["agent_steps"] for r in rows)
     relaxed = sum(r["clf_relaxed_agent_steps"] for r in rows) if mode in ("reference", "clf") else math.nan
     return {
@@ -197,11 +232,16 @@ def run_totals(mode: str, seed: int, out: Path) -> dict:
         "contact_violations": sum(r["contact_violations"] for r in rows),
         "clf_relaxed_agent_steps": relaxed,
         "clf_relaxed_fraction": relaxed / agent_steps if agent_steps else math.nan,
-        "delta_max": max((r["delta_max"] for r in rows), default=math.nan) if mode in QP_MODES else math.nan,
+        "delta_max": _nanmax([r["delta_max"] for r in rows]) if mode in QP_MODES else math.nan,
         "final_timesteps": curve[-1]["timesteps"], "final_rmse": curve[-1]["rmse_mean"],
         "final_limit_hit_steps": curve[-1]["limit_hit_steps"], "final_failures": curve[-1]["failures"],
         "wall_s": sum(a["wall_s"] for a in attempts), "load": " / ".join(a["load_before"] for a in attempts),
     }  # fmt: skip
+
+
+def _nanmax(values) -> float:
+    arr = np.asarray(values, dtype=float)
+    return float(np.nanmax(arr)) if np.isfinite(arr).any() else math.nan
 
 
 def lines() -> dict[str, float]:
@@ -218,16 +258,27 @@ def mean_ci(values) -> tuple[float, float, int]:
     return (float(arr.mean()) if len(arr) else math.nan), ra.ci95(arr), len(arr)
 
 
-def evaluate(runs: Path, seeds=SEEDS) -> None:
+def source(runs: Path, mode: str, seed: int, round_two: Path | None) -> Path | None:
+    """The finished run folder of (mode, seed): this study's, else round two's seed 0, else None."""
+    out = run_dir(runs, mode, seed)
+    if state(out) == "done":
+        return out
+    if seed == 0 and round_two is not None and state(round_two / ROUND_TWO[mode]) == "done":
+        return round_two / ROUND_TWO[mode]
+    return None
+
+
+def evaluate(runs: Path, seeds=SEEDS, round_two: Path | None = None) -> None:
     curves, totals = [], []
     for mode in MODES:
         for seed in sorted(seeds):
-            out = run_dir(runs, mode, seed)
-            if state(out) != "done":
-                print(f"{mode} seed {seed}: not trained to {STEPS} env steps ({state(out)}); left out")
+            out = source(runs, mode, seed, round_two)
+            if out is None:
+                print(f"{mode} seed {seed}: not trained to {STEPS} env steps; left out")
                 continue
+            print(f"{mode} seed {seed}: {out}")
             curves += [{"mode": mode, "seed": seed, **r} for r in read_curve(out / "evaluations.csv")]
-            totals.append(run_totals(mode, seed, out))
+            totals.append({**run_totals(mode, seed, out), "folder": str(out)})
     if not totals:
         raise StudyError(f"no finished run under {runs}; run `train` first")
     _write_csv(FIGURES / f"{PREFIX}_curves.csv", curves)
@@ -235,22 +286,28 @@ def evaluate(runs: Path, seeds=SEEDS) -> None:
     _write_csv(
         FIGURES / f"{PREFIX}_lines.csv", [{"controller": k, "rmse_mean": v} for k, v in lines().items()]
     )
-    grid_curves = _training_grid(runs, totals)
+    grid_curves = _training_grid(totals)
     _write_csv(FIGURES / f"{PREFIX}_training_cumulative.csv", grid_curves)
     text = summary(curves, totals)
     (FIGURES / f"{PREFIX}_summary.md").write_text(text + "\n")
     print(text)
 
 
-def _training_grid(runs: Path, totals: list[dict]) -> list[dict]:
+def _training_grid(totals: list[dict]) -> list[dict]:
     grid = np.arange(0, STEPS + 1, 2_000)
     out = []
     for t in totals:
-        rows = read_safety(run_dir(runs, t["mode"], t["seed"]) / "training_safety.csv")
+        rows = read_safety(Path(t["folder"]) / "training_safety.csv")
         falls = cumulative([{**r, "failed": int(r["failed"])} for r in rows], "failed", grid)
         hits = cumulative(rows, "torque_limit_joint_steps", grid)
+        steps = cumulative(rows, "agent_steps", grid)
+        if t["mode"] in QP_MODES:
+            relaxed = 100 * cumulative(rows, "clf_relaxed_agent_steps", grid) / np.maximum(steps, 1)
+        else:
+            relaxed = np.full(len(grid), math.nan)
         out += [{"mode": t["mode"], "seed": t["seed"], "timesteps": int(g), "falls": int(f),
-                 "torque_limit_joint_steps": int(h)} for g, f, h in zip(grid, falls, hits)]  # fmt: skip
+                 "torque_limit_joint_steps": h, "clf_relaxed_percent": v}
+                for g, f, h, v in zip(grid, falls, hits, relaxed)]  # fmt: skip
     return out
 
 
@@ -261,44 +318,51 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         writer.writerows(rows)
 
 
-def _fmt(m: float, c: float, digits: int = 4) -> str:
-    if not math.isfinite(m):
+def _cell(values, digits: int = 4, n_all: int | None = None) -> str:
+    """``mean ± 95 % t-half-width`` over the finite values, with ``(n=k)`` where k < n_all."""
+    m, c, n = mean_ci(values)
+    if n == 0:
         return "—"
-    return f"{m:.{digits}f} ± {c:.{digits}f}" if math.isfinite(c) else f"{m:.{digits}f}"
+    text = f"{m:.{digits}f} ± {c:.{digits}f}" if math.isfinite(c) else f"{m:.{digits}f}"
+    return text + (f" (n={n})" if n_all is not None and n < n_all else "")
 
 
 def summary(curves: list[dict], totals: list[dict]) -> str:
     """Markdown: per mode, the held-out RMSE at 20 000 and 50 000 env steps and at the end, and the
     training-time safety totals; mean ± 95 % t-interval over the n training seeds."""
-    lines_ = ["| mode | n seeds | held-out RMSE at 20k | at 50k | final (100 352) | final held-out limit "
-              "joint-steps / failures | training episodes | training falls (first 50k) | training "
-              "torque-limit joint-steps | CLF row violated [% of agent steps] | max δ |",
-              "|" + "---|" * 11]  # fmt: skip
+    head = ["| mode | n seeds | held-out RMSE at 20k | at 50k | final (100 352) | final held-out limit "
+            "joint-steps / failed episodes (Σ over seeds) | training episodes | training falls | of them in "
+            "the first 50k | training torque-limit joint-steps | CLF row violated [% of agent steps] | "
+            "max δ |",
+            "|" + "---|" * 12]  # fmt: skip
     for mode in MODES:
         mine = [t for t in totals if t["mode"] == mode]
         if not mine:
             continue
-        at = {}
-        for k in (20_000, 50_000):
-            at[k] = mean_ci([r["rmse_mean"] for r in curves if r["mode"] == mode and r["timesteps"] == k])
-        fin = mean_ci([t["final_rmse"] for t in mine])
-        falls, early = mean_ci([t["falls"] for t in mine]), mean_ci([t["falls_first_50k"] for t in mine])
-        hits = mean_ci([t["torque_limit_joint_steps"] for t in mine])
-        relaxed = mean_ci([100 * t["clf_relaxed_fraction"] for t in mine])
-        eps = mean_ci([t["episodes"] for t in mine])
-        dmax = max((t["delta_max"] for t in mine), default=math.nan)
-        lines_.append(
-            f"| {mode} | {fin[2]} | {_fmt(*at[20_000][:2])} | {_fmt(*at[50_000][:2])} | {_fmt(*fin[:2])} | "
-            f"{sum(t['final_limit_hit_steps'] for t in mine)} / {sum(t['final_failures'] for t in mine)} | "
-            f"{_fmt(*eps[:2], 0)} | {_fmt(*falls[:2], 1)} ({_fmt(*early[:2], 1)}) | {_fmt(*hits[:2], 0)} | "
-            f"{_fmt(*relaxed[:2], 1)} | {dmax:.3g} |".replace("| nan |", "| — |")
+        n = len(mine)
+        at = {k: [r["rmse_mean"] for r in curves if r["mode"] == mode and r["timesteps"] == k]
+              for k in (20_000, 50_000)}  # fmt: skip
+        col = {k: [t[k] for t in mine] for k in mine[0]}
+        dmax = _nanmax(col["delta_max"])
+        head.append(
+            f"| {mode} | {n} | {_cell(at[20_000])} | {_cell(at[50_000])} | {_cell(col['final_rmse'])} | "
+            f"{sum(col['final_limit_hit_steps'])} / {sum(col['final_failures'])} | "
+            f"{_cell(col['episodes'], 0)} | "
+            f"{_cell(col['falls'], 1)} | {_cell(col['falls_first_50k'], 1)} | "
+            f"{_cell(col['torque_limit_joint_steps'], 0, n)} | "
+            f"{_cell([100 * v for v in col['clf_relaxed_fraction']], 1, n)} | "
+            f"{'—' if not math.isfinite(dmax) else f'{dmax:.3g}'} |"
         )
-    runs_ = ["| mode | seed | training wall-clock [s] | load before (1/5/15 min) | final held-out RMSE | "
-             "falls | torque-limit joint-steps |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    runs_ = ["| mode | seed | folder | wall-clock of the run [s] | load before (1/5/15 min) | final held-out "
+             "RMSE | training falls | training torque-limit joint-steps |",
+             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for t in totals:
-        runs_.append(f"| {t['mode']} | {t['seed']} | {t['wall_s']:.0f} | {t['load']} | "
-                     f"{t['final_rmse']:.4f} | {t['falls']} | {t['torque_limit_joint_steps']} |")  # fmt: skip
-    return "\n".join(lines_) + "\n\n" + "\n".join(runs_)
+        hits = t["torque_limit_joint_steps"]
+        folder = Path(t["folder"])
+        runs_.append(f"| {t['mode']} | {t['seed']} | {folder.relative_to(folder.parents[1])} "
+                     f"| {t['wall_s']:.0f} | {t['load']} | {t['final_rmse']:.4f} | {t['falls']} | "
+                     f"{'—' if not math.isfinite(hits) else int(hits)} |")  # fmt: skip
+    return "\n".join(head) + "\n\n" + "\n".join(runs_)
 
 
 def _band(ax, x, ys, label, color, log=False):
@@ -319,7 +383,7 @@ def _group(rows: list[dict], mode: str, key: str) -> tuple[np.ndarray, np.ndarra
     seeds = sorted({int(r["seed"]) for r in mine})
     xs = sorted({int(r["timesteps"]) for r in mine})
     table = {(int(r["seed"]), int(r["timesteps"])): float(r[key]) for r in mine}
-    full = [s for s in seeds if all((s, x) in table for x in xs)]
+    full = [s for s in seeds if all((s, x) in table and math.isfinite(table[(s, x)]) for x in xs)]
     return np.array(xs), np.array([[table[(s, x)] for x in xs] for s in full])
 
 
@@ -335,29 +399,37 @@ def figure() -> None:
 
     curves, grid, lines_ = load("curves"), load("training_cumulative"), load("lines")
     colors = dict(zip(MODES, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
-    (a, b), (c, d) = axes
+    fig, axes = plt.subplots(2, 3, figsize=(16, 8.5))
+    (a, b, e), (c, d, f) = axes
+    panels = [(a, curves, "rmse_mean"), (b, curves, "limit_hit_steps"), (e, curves, "failures"),
+              (c, grid, "falls"), (d, grid, "torque_limit_joint_steps"),
+              (f, grid, "clf_relaxed_percent")]  # fmt: skip
     for mode in MODES:
-        x, ys = _group(curves, mode, "rmse_mean")
-        if len(ys):
-            _band(a, x, ys, mode, colors[mode], log=True)
-            _band(b, x, _group(curves, mode, "limit_hit_steps")[1], mode, colors[mode])
-        x, ys = _group(grid, mode, "falls")
-        if len(ys):
-            _band(c, x, ys, mode, colors[mode])
-            _band(d, x, _group(grid, mode, "torque_limit_joint_steps")[1], mode, colors[mode])
+        for ax, rows, key in panels:
+            x, ys = _group(rows, mode, key)
+            if len(ys):
+                _band(ax, x, ys, mode, colors[mode], log=ax is a)
     for row, ls in zip(lines_, ("--", "-.", ":")):
         a.axhline(float(row["rmse_mean"]), color="k", ls=ls, lw=1, label=f"{row['controller']} alone")
     a.set_yscale("log")
     a.set_ylabel("held-out RMSE, seeds 9000–9003 [m, rad]")
-    b.set_ylabel("held-out limit joint-steps (4 episodes)")
+    b.set_ylabel("held-out limit joint-steps (Σ over the 4 episodes)")
+    e.set_ylabel("held-out episodes failed (of 4)")
     c.set_ylabel("training episodes failed (fell/diverged), cumulative")
     d.set_ylabel("training torque-limit joint-steps, cumulative")
+    d.set_yscale("symlog", linthresh=100)
+    f.set_ylabel("training agent steps with the CLF row violated [%], cumulative")
+    titles = ["held-out RMSE", "held-out limit hits", "held-out failures", "training falls",
+              "training torque-limit hits", "training CLF-row violations (QP modes)"]  # fmt: skip
+    for ax, title in zip((a, b, e, c, d, f), titles):
+        ax.set_title(title, fontsize=10)
     for ax in axes.ravel():
         ax.grid(True, which="both", alpha=0.3)
         ax.set_xlabel("env steps (agent steps at 50 Hz, 1 env)")
-    a.legend(fontsize=7)
-    c.legend(fontsize=7)
+    a.legend(fontsize=7, ncol=2)
+    for ax in (b, e, c, d, f):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     fig.suptitle("Cart-pole, PPO, mass scale ~ U(1, 3): mean over training seeds, 95 % t-interval band")
     fig.tight_layout()
     fig.savefig(FIGURES / f"{PREFIX}.png", dpi=110)
@@ -372,6 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", default=",".join(map(str, SEEDS)), help="training seeds, in queue order")
     parser.add_argument("--modes", default=",".join(MODES), help=f"subset of {', '.join(MODES)}")
     parser.add_argument("--parallel", type=int, default=2, help="training processes at a time")
+    parser.add_argument("--round-two", default=None,
+                        help="evaluate: round two's run folders (runs/agents2), used as seed 0 where "
+                        "this study has none")  # fmt: skip
     parser.add_argument("--steps", type=int, default=STEPS, help="env steps per run (the protocol: 100000)")
     args = parser.parse_args(argv)
     runs = Path(args.runs)
@@ -384,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             train(runs, seeds, modes, args.parallel, args.steps)
         elif args.command == "evaluate":
-            evaluate(runs, seeds)
+            evaluate(runs, seeds, Path(args.round_two) if args.round_two else None)
         else:
             figure()
     except StudyError as exc:

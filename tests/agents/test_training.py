@@ -60,6 +60,23 @@ def test_learning_curve_spans_both_processes(smoke_run):
     assert all(0.0 < float(r["rmse_mean"]) < 1.0 for r in rows)
 
 
+def test_training_safety_spans_both_processes_and_matches_the_monitor(smoke_run):
+    """Every env step of both processes is in one episode row; the finished ones are the Monitor's."""
+    from pdqp_gym.agents.callbacks import read_safety
+
+    out = smoke_run["out"]
+    rows = read_safety(out / "training_safety.csv")
+    assert sum(r["agent_steps"] for r in rows) == 800
+    lengths = []
+    for path in sorted((out / "monitor").glob("part*/*.monitor.csv")):
+        with path.open() as f:
+            next(f)  # the Monitor's JSON header line
+            lengths += [int(r["l"]) for r in csv.DictReader(f)]
+    finished = [r["agent_steps"] for r in rows if r["termination_reason"] != "unfinished"]
+    assert sorted(finished) == sorted(lengths) and len(lengths) >= 8
+    assert all(r["clf_relaxed_agent_steps"] >= 0 for r in rows)  # reference mode: a QP row is counted
+
+
 def test_a_second_run_into_the_same_folder_refuses(smoke_run, capsys):
     code = main(["--algo", "sac", "--steps", "100", "--out", str(smoke_run["out"]), "--no-progress"])
     assert code == 2 and "already holds a run" in capsys.readouterr().err
