@@ -166,9 +166,25 @@ def state(out: Path, steps: int = STEPS) -> str:
     return "partial"
 
 
+LOCK = "running.pid"
+"""In a run folder while a ``train`` process runs it: the pdqp-train process id."""
+
+
+def running(out: Path) -> bool:
+    """Whether a live pdqp-train process (of any ``train`` invocation) is training into ``out``."""
+    try:
+        pid = int((out / LOCK).read_text())
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except (OSError, ValueError):
+        return False
+    return str(out).encode() in cmdline
+
+
 def queue(runs: Path, seeds=SEEDS, modes=tuple(MODES), steps: int = STEPS) -> list[tuple[str, int]]:
-    """The runs still to train, seed by seed (so whole seeds complete first)."""
-    return [(m, s) for s in seeds for m in modes if state(run_dir(runs, m, s), steps) != "done"]
+    """The runs still to train, seed by seed (so whole seeds complete first); runs that another ``train``
+    process is training are left to it."""
+    return [(m, s) for s in seeds for m in modes
+            if state(run_dir(runs, m, s), steps) != "done" and not running(run_dir(runs, m, s))]  # fmt: skip
 
 
 def _record(out: Path, entry: dict) -> None:
@@ -178,25 +194,35 @@ def _record(out: Path, entry: dict) -> None:
 
 
 def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps: int = STEPS) -> None:
-    """Train the queue, at most ``parallel`` runs at a time, each under ``nice -n 10``."""
+    """Train the queue, at most ``parallel`` runs at a time (counting those another ``train`` process
+    runs), each under ``nice -n 10``. A run that exits with an error is not retried by this process."""
     exe = str(Path(sys.executable).with_name("pdqp-train"))
-    todo = queue(runs, seeds, modes, steps)
-    running: dict = {}
-    while todo or running:
-        while todo and len(running) < parallel:
+    folders = [run_dir(runs, m, s) for s in seeds for m in modes]
+    started: set = set()
+    active: dict = {}
+    while True:
+        todo = [(m, s) for m, s in queue(runs, seeds, modes, steps) if (m, s) not in started]
+        others = sum(running(f) for f in folders) - len(active)
+        while todo and len(active) + others < parallel:
             mode, seed = todo.pop(0)
+            started.add((mode, seed))
             out = run_dir(runs, mode, seed)
             out.parent.mkdir(parents=True, exist_ok=True)
             cmd = command(runs, mode, seed, exe, steps)
             log = out.with_suffix(".log").open("a")
             proc = subprocess.Popen(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT)
-            running[proc] = (mode, seed, out, cmd, log, time.perf_counter(), ra.load_average())
+            out.mkdir(parents=True, exist_ok=True)
+            (out / LOCK).write_text(f"{proc.pid}\n")
+            active[proc] = (mode, seed, out, cmd, log, time.perf_counter(), ra.load_average())
             print(f"started {mode} seed {seed} (pid {proc.pid}){' resuming' if '--resume' in cmd else ''}",
                   flush=True)  # fmt: skip
+        if not todo and not active and others == 0:
+            return
         time.sleep(2.0)
-        for proc in [p for p in running if p.poll() is not None]:
-            mode, seed, out, cmd, log, start, load = running.pop(proc)
+        for proc in [p for p in active if p.poll() is not None]:
+            mode, seed, out, cmd, log, start, load = active.pop(proc)
             log.close()
+            (out / LOCK).unlink(missing_ok=True)
             entry = {"command": " ".join(["pdqp-train", *cmd[1:]]), "exit_code": proc.returncode,
                      "wall_s": round(time.perf_counter() - start, 1), "load_before": load,
                      "load_after": ra.load_average()}  # fmt: skip

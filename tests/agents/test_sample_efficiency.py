@@ -113,3 +113,22 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     assert "| 0.0 ± 0.0 | 0.0 ± 0.0 | 0 ± 0 | 20.0 ± 0.0 | 0.5 |" in text  # 100 of 500 agent steps
     se.figure()
     assert (tmp_path / "figures" / f"{se.PREFIX}.png").stat().st_size > 10_000
+
+
+def test_a_run_another_train_process_runs_is_left_to_it(tmp_path):
+    """A live process training into a folder (its pid in running.pid, the folder on its command line) keeps
+    that run out of the queue; a stale pid file does not."""
+    import subprocess
+    import sys
+
+    folder = fake_run(se.run_dir(tmp_path, "clf", 1), last_step=40_000)
+    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", str(folder)])
+    try:
+        (folder / se.LOCK).write_text(f"{proc.pid}\n")
+        assert se.running(folder) and se.queue(tmp_path, seeds=(1,), modes=("clf",)) == []
+    finally:
+        proc.kill()
+        proc.wait()
+    assert not se.running(folder) and se.queue(tmp_path, seeds=(1,), modes=("clf",)) == [("clf", 1)]
+    (folder / se.LOCK).write_text("not a pid\n")
+    assert not se.running(folder)
