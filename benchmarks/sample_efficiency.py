@@ -202,7 +202,8 @@ def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps:
     active: dict = {}
     while True:
         todo = [(m, s) for m, s in queue(runs, seeds, modes, steps) if (m, s) not in started]
-        others = sum(running(f) for f in folders) - len(active)
+        mine = {v[2] for v in active.values()}
+        others = sum(running(f) for f in folders if f not in mine)
         while todo and len(active) + others < parallel:
             mode, seed = todo.pop(0)
             started.add((mode, seed))

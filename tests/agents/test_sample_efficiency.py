@@ -120,11 +120,16 @@ def test_a_run_another_train_process_runs_is_left_to_it(tmp_path):
     that run out of the queue; a stale pid file does not."""
     import subprocess
     import sys
+    import time
 
     folder = fake_run(se.run_dir(tmp_path, "clf", 1), last_step=40_000)
     proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)", str(folder)])
     try:
         (folder / se.LOCK).write_text(f"{proc.pid}\n")
+        for _ in range(100):  # until the child has exec'd (its command line names the folder)
+            if se.running(folder):
+                break
+            time.sleep(0.05)
         assert se.running(folder) and se.queue(tmp_path, seeds=(1,), modes=("clf",)) == []
     finally:
         proc.kill()
