@@ -8,7 +8,8 @@ Protocol (fixed before any result was looked at): round two's (``benchmarks/publ
 PPO with the documented defaults (``pdqp_gym.agents.algorithms``), 100 000 env steps, one env
 (``--n-envs 1 --vec dummy --torch-threads 1``), ``pdqp_gym/CartPoleTrackResidual-v0`` (mass scale
 ~ U(1, 3) per episode), for the modes of :data:`MODES` and the training seeds :data:`SEEDS`
-(queued seed by seed, so whole seeds complete first). ``--max-minutes 30`` is a safety cap only.
+(queued seed by seed, so whole seeds complete first). ``--max-minutes`` is a safety cap only
+(:data:`MAX_MINUTES`).
 
 Measured per run, by ``pdqp-train`` itself:
 
@@ -52,8 +53,12 @@ FIGURES = ROOT / "docs" / "figures"
 PREFIX = "sample_efficiency_cartpole"
 ENV_ID = "pdqp_gym/CartPoleTrackResidual-v0"
 STEPS = 100_000
-COMMON = ["--env", ENV_ID, "--algo", "ppo", "--n-envs", "1", "--vec", "dummy",
-          "--torch-threads", "1", "--max-minutes", "30", "--no-progress"]  # fmt: skip
+COMMON = ["--env", ENV_ID, "--algo", "ppo", "--n-envs", "1", "--vec", "dummy", "--torch-threads", "1",
+          "--no-progress"]  # fmt: skip
+MAX_MINUTES = 30.0
+"""pdqp-train's ``--max-minutes``: a safety cap on a run's whole wall-clock time (all its processes),
+not part of the protocol; a run stopped by it is partial, and ``train --max-minutes M`` with a larger M
+resumes it."""
 MODES = {
     "raw": ["--mode", "raw"],
     "raw_clfreward": ["--mode", "raw", "--env-kwargs", '{"reward":"clf"}'],
@@ -91,10 +96,12 @@ def run_dir(runs: Path, mode: str, seed: int) -> Path:
     return runs / mode / f"s{seed}"
 
 
-def command(runs: Path, mode: str, seed: int, exe: str = "pdqp-train", steps: int = STEPS) -> list[str]:
+def command(runs: Path, mode: str, seed: int, exe: str = "pdqp-train", steps: int = STEPS,
+            max_minutes: float = MAX_MINUTES) -> list[str]:  # fmt: skip
     """The ``pdqp-train`` command of one run; ``--resume`` when its folder holds a started run."""
     out = run_dir(runs, mode, seed)
-    cmd = [exe, *COMMON, "--steps", str(steps), "--seed", str(seed), *MODES[mode], "--out", str(out)]
+    cmd = [exe, *COMMON, "--max-minutes", f"{max_minutes:g}", "--steps", str(steps), "--seed", str(seed),
+           *MODES[mode], "--out", str(out)]  # fmt: skip
     if state(out, steps) == "partial":
         cmd.append("--resume")
     return cmd
@@ -193,7 +200,8 @@ def _record(out: Path, entry: dict) -> None:
     path.write_text(json.dumps({"attempts": [*attempts, entry]}, indent=2) + "\n")
 
 
-def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps: int = STEPS) -> None:
+def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps: int = STEPS,
+          max_minutes: float = MAX_MINUTES) -> None:  # fmt: skip
     """Train the queue, at most ``parallel`` runs at a time (counting those another ``train`` process
     runs), each under ``nice -n 10``. A run that exits with an error is not retried by this process."""
     exe = str(Path(sys.executable).with_name("pdqp-train"))
@@ -209,7 +217,7 @@ def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps:
             started.add((mode, seed))
             out = run_dir(runs, mode, seed)
             out.parent.mkdir(parents=True, exist_ok=True)
-            cmd = command(runs, mode, seed, exe, steps)
+            cmd = command(runs, mode, seed, exe, steps, max_minutes)
             log = out.with_suffix(".log").open("a")
             proc = subprocess.Popen(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT)
             out.mkdir(parents=True, exist_ok=True)
@@ -474,6 +482,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--round-two", default=None,
                         help="evaluate: round two's run folders (runs/agents2), used as seed 0 where "
                         "this study has none")  # fmt: skip
+    parser.add_argument(
+        "--max-minutes",
+        type=float,
+        default=MAX_MINUTES,
+        help="pdqp-train's cap on a run's whole wall-clock time (a safety cap)",
+    )
     parser.add_argument("--steps", type=int, default=STEPS, help="env steps per run (the protocol: 100000)")
     args = parser.parse_args(argv)
     runs = Path(args.runs)
@@ -484,7 +498,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--modes must be among {', '.join(MODES)} and --parallel >= 1")
     try:
         if args.command == "train":
-            train(runs, seeds, modes, args.parallel, args.steps)
+            train(runs, seeds, modes, args.parallel, args.steps, args.max_minutes)
         elif args.command == "evaluate":
             evaluate(runs, seeds, Path(args.round_two) if args.round_two else None)
         else:
