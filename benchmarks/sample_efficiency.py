@@ -407,9 +407,8 @@ def _band(ax, x, ys, label, color, log=False):
     ax.plot(x, mean, color=color, marker="." if len(x) < 20 else None, label=f"{label} (n={n})")
     if n >= 2:
         half = np.array([ra.ci95(ys[:, j]) for j in range(ys.shape[1])])
-        low = mean - half
-        if log:
-            low = np.maximum(low, mean * 0.05)
+        low = mean - half  # counts cannot be negative, a log axis cannot show <= 0: clipped there
+        low = np.maximum(low, mean * 0.05) if log else np.maximum(low, 0.0)
         ax.fill_between(x, low, mean + half, color=color, alpha=0.2, lw=0)
 
 
@@ -465,7 +464,8 @@ def figure() -> None:
     for ax in (b, e, c, d, f):
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    fig.suptitle("Cart-pole, PPO, mass scale ~ U(1, 3): mean over training seeds, 95 % t-interval band")
+    fig.suptitle("Cart-pole, PPO, mass scale ~ U(1, 3): mean over n training seeds, band = 95 % t-interval "
+                 "over seeds (clipped at 0, and at 5 % of the mean on the log axis)")  # fmt: skip
     fig.tight_layout()
     fig.savefig(FIGURES / f"{PREFIX}.png", dpi=110)
     plt.close(fig)
