@@ -412,6 +412,23 @@ def _band(ax, x, ys, label, color, log=False):
         ax.fill_between(x, low, mean + half, color=color, alpha=0.2, lw=0)
 
 
+def _snap(rows: list[dict]) -> list[dict]:
+    """Learning-curve rows on the common grid: the 10 000-step points, and each run's last point as 100 352
+    (a run resumed after its cap ends a rollout earlier, at 100 287; its point at the cap is left out)."""
+    last = {}
+    for r in rows:
+        key = (r["mode"], r["seed"])
+        last[key] = max(last.get(key, 0), int(r["timesteps"]))
+    out = []
+    for r in rows:
+        t = int(r["timesteps"])
+        if t == last[(r["mode"], r["seed"])]:
+            out.append({**r, "timesteps": 100_352})
+        elif t % 10_000 == 0:
+            out.append(r)
+    return out
+
+
 def _group(rows: list[dict], mode: str, key: str) -> tuple[np.ndarray, np.ndarray]:
     mine = [r for r in rows if r["mode"] == mode]
     seeds = sorted({int(r["seed"]) for r in mine})
@@ -431,7 +448,7 @@ def figure() -> None:
         with (FIGURES / f"{PREFIX}_{name}.csv").open() as f:
             return list(csv.DictReader(f))
 
-    curves, grid, lines_ = load("curves"), load("training_cumulative"), load("lines")
+    curves, grid, lines_ = _snap(load("curves")), load("training_cumulative"), load("lines")
     colors = dict(zip(MODES, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
     fig, axes = plt.subplots(2, 3, figsize=(16, 8.5))
     (a, b, e), (c, d, f) = axes
