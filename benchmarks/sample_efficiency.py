@@ -400,7 +400,7 @@ def summary(curves: list[dict], totals: list[dict]) -> str:
     return "\n".join(head) + "\n\n" + "\n".join(runs_)
 
 
-def _band(ax, x, ys, label, color, log=False):
+def _band(ax, x, ys, label, color, log=False, high=math.inf):
     ys = np.asarray(ys, dtype=float)
     n = ys.shape[0]
     mean = ys.mean(axis=0)
@@ -409,7 +409,7 @@ def _band(ax, x, ys, label, color, log=False):
         half = np.array([ra.ci95(ys[:, j]) for j in range(ys.shape[1])])
         low = mean - half  # counts cannot be negative, a log axis cannot show <= 0: clipped there
         low = np.maximum(low, mean * 0.05) if log else np.maximum(low, 0.0)
-        ax.fill_between(x, low, mean + half, color=color, alpha=0.2, lw=0)
+        ax.fill_between(x, low, np.minimum(mean + half, high), color=color, alpha=0.2, lw=0)
 
 
 def _snap(rows: list[dict]) -> list[dict]:
@@ -459,7 +459,7 @@ def figure() -> None:
         for ax, rows, key in panels:
             x, ys = _group(rows, mode, key)
             if len(ys):
-                _band(ax, x, ys, mode, colors[mode], log=ax is a)
+                _band(ax, x, ys, mode, colors[mode], log=ax is a, high=100.0 if ax is f else math.inf)
     for row, ls in zip(lines_, ("--", "-.", ":")):
         a.axhline(float(row["rmse_mean"]), color="k", ls=ls, lw=1, label=f"{row['controller']} alone")
     a.set_yscale("log")
@@ -482,7 +482,7 @@ def figure() -> None:
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
     fig.suptitle("Cart-pole, PPO, mass scale ~ U(1, 3): mean over n training seeds, band = 95 % t-interval "
-                 "over seeds (clipped at 0, and at 5 % of the mean on the log axis)")  # fmt: skip
+                 "over seeds (clipped at 0, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
     fig.tight_layout()
     fig.savefig(FIGURES / f"{PREFIX}.png", dpi=110)
     plt.close(fig)
