@@ -254,8 +254,8 @@ def test_residual_vector_env_law_paths_equal_single_envs(compiled, batch_rows, m
 
     from pdqp_gym.qp import clf_box_jit
 
-    if compiled and not clf_box_jit.AVAILABLE:
-        pytest.skip("Numba (the 'fast' extra) is not installed")
+    # The test install (the dev extra) has Numba: the compiled law is always tested, never skipped.
+    assert clf_box_jit.AVAILABLE or not compiled, "Numba is missing: install the dev (or fast) extra"
     monkeypatch.setattr(clf_box_jit, "AVAILABLE", compiled)
     env_id, n = "pdqp_gym/CartPoleTrackResidual-v0", 4
     kwargs = {"horizon": 0.3, "theta_limit": 0.1}  # the pole passes 0.1 rad within a few agent steps

@@ -14,8 +14,10 @@ def backend(request, monkeypatch):
     """Every test on both solvers of ``solve_clf_box_batch``: compiled (Numba) and numpy."""
     from pdqp_gym.qp import clf_box_jit
 
-    if request.param == "compiled" and not clf_box_jit.AVAILABLE:
-        pytest.skip("Numba (the 'fast' extra) is not installed")
+    # The test install (the dev extra) has Numba: the compiled solver is always tested, never skipped.
+    assert clf_box_jit.AVAILABLE or request.param != "compiled", (
+        "Numba is missing: install the dev (or fast) extra"
+    )
     monkeypatch.setattr(clf_box_jit, "AVAILABLE", request.param == "compiled")
     return request.param
 
