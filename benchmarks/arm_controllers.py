@@ -36,7 +36,7 @@ from pdqp_gym.baselines.joint_limits import JointLimitBarrier
 from pdqp_gym.qp import QPError, solve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qp_solvers import closed_loop_rate, stats, time_calls  # noqa: E402  (what every controller benchmark shares)
+from qp_solvers import closed_loop_rate, record_states, solver_case, stats, time_calls  # noqa: E402  (what every controller benchmark shares)
 
 ENV = "pdqp_gym/ArmTrack-v0"
 CONTROLLERS = ("mf_pdqp", "mb_pdqp", "io_qp", "robust_io_qp")
@@ -46,28 +46,15 @@ SOLVER = {"mf_pdqp": "exact clf_box", "mb_pdqp": "exact clf_box", "io_qp": "clos
 
 def trajectory(name: str, mass_scale: float = 2.0, horizon: float = 3.0):
     env = gym.make(ENV, mass_scale=mass_scale, horizon=horizon, terminate_at_limits=False)
-    ctrl = make(name, env)
-    _, info = env.reset(seed=0)
-    states, done = [], False
-    while not done:
-        states.append((info["t"], info["q"].copy(), info["qd"].copy()))
-        _, _, term, trunc, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
-        done = term or trunc
-    env.close()
-    return states
+    return record_states(env, make(name, env))
 
 
 def dense_args(problem):
-    dense = problem.to_dense()
-    up, lo = np.isfinite(dense.upper), np.isfinite(dense.lower)
-    G = np.vstack([dense.A[up], -dense.A[lo]])
-    h = np.concatenate([dense.upper[up], -dense.lower[lo]])
-    return dense.H, dense.f, G, h
+    return solver_case(problem)[1]
 
 
 def solution_vector(problem) -> np.ndarray:
-    x, _, delta, _, _ = solve(problem)
-    return np.r_[np.asarray(x, dtype=float), delta]
+    return solver_case(problem)[2]()
 
 
 def try_solve(problem):

@@ -208,7 +208,8 @@ def _summarize(rows: list[dict]) -> list[dict]:
                 "rmse_mean": float(np.nanmean([r["rmse"] for r in mine])),
                 "contact_violations": sum(r["contact_violations"] for r in mine),
                 "limit_hits": sum(r["limit_hits"] for r in mine), "physics_steps": physics,
-                "checks_passed": sum(r.get("independent_check") == "passed" for r in mine),
+                "checks_passed": (sum(r.get("independent_check") == "passed" for r in mine)
+                                  if any(r.get("independent_check") for r in mine) else None),  # none run
                 "step_length": float(np.nanmean([r["step_length_mean"] for r in mine])),
                 "step_duration": float(np.nanmean([r["step_duration_mean"] for r in mine])),
                 "goal_a": all(r["steps"] >= b["steps"] for r, b in zip(mine, mb)),
@@ -238,7 +239,8 @@ def markdown(summary: list[dict]) -> str:
         lines.append(
             f"| {s['controller']} | {s['split']} | {s['episodes']} | "
             f"{s['steps_mean']:.1f} ({s['steps_min']}) | "
-            f"{s['successes']}/{s['episodes']} ({s['checks_passed']}) | "
+            f"{s['successes']}/{s['episodes']} ({'—' if s['checks_passed'] is None else s['checks_passed']}) "
+            "| "
             f"{s['step_rmse_mean']:.4f} ± {s['step_rmse_ci95']:.4f} | "
             f"{100 * s['step_rmse_change']:+.1f}% | {s['rmse_mean']:.4f} | {s['contact_violations']} | "
             f"{s['limit_hits']} | {s['physics_steps']} | "

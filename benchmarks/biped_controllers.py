@@ -29,10 +29,9 @@ import qpsolvers
 
 import pdqp_gym  # noqa: F401  (registers the envs)
 from pdqp_gym.baselines import make
-from pdqp_gym.qp import solve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qp_solvers import closed_loop_rate, stats, time_calls  # noqa: E402  (what every controller benchmark shares)
+from qp_solvers import closed_loop_rate, record_states, solver_case, stats, time_calls  # noqa: E402  (what every controller benchmark shares)
 
 ENV = "pdqp_gym/Biped5Step-v1"
 CONTROLLERS = ("mb_pdqp", "mf_pdqp", "io_qp", "robust_io_qp")
@@ -40,34 +39,14 @@ CONTROLLERS = ("mb_pdqp", "mf_pdqp", "io_qp", "robust_io_qp")
 
 def trajectory(name: str, mass_scale: float = 3.0) -> list[tuple[float, np.ndarray, np.ndarray]]:
     env = gym.make(ENV, mass_scale=mass_scale)
-    ctrl = make(name, env)
-    _, info = env.reset(seed=0)
-    states, done = [], False
-    while not done:
-        states.append((info["t"], info["q"].copy(), info["qd"].copy()))
-        _, _, term, trunc, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
-        done = term or trunc
-    env.close()
-    return states
+    return record_states(env, make(name, env))
 
 
 def qp_of(ctrl, name: str, t, q, qd):
-    """The QP the controller solves at a state: ``(the project's solver, qpsolvers args)``."""
-    qp = ctrl.build(t, q.tolist(), qd.tolist())  # ClfPolytopeQP, ClfBoxQP or ClfDenseQP
-    dense = qp.to_dense()
-
-    def exact():  # the controller's own path: closed form, DAQP when the torque box binds
-        return solve(qp)
-
-    up, lo = np.isfinite(dense.upper), np.isfinite(dense.lower)
-    G = np.vstack([dense.A[up], -dense.A[lo]])
-    h = np.concatenate([dense.upper[up], -dense.lower[lo]])
-
-    def vector():
-        x, _, delta, _, _ = solve(qp)
-        return np.r_[x, delta]
-
-    return exact, (dense.H, dense.f, G, h), vector
+    """The QP the controller solves at a state (ClfPolytopeQP, ClfBoxQP or ClfDenseQP): its
+    :func:`solver_case`; the project's solver is the controller's own path (closed form, DAQP when the
+    torque box binds)."""
+    return solver_case(ctrl.build(t, q.tolist(), qd.tolist()))
 
 
 def main() -> None:

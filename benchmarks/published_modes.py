@@ -229,16 +229,18 @@ def training_failures(runs_dir: Path) -> str:
     return "\n".join(lines)
 
 
-def curve_lines() -> dict[str, float]:
-    """Each controller's mean RMSE on the learning-curve seeds: its residual env with zero action."""
+def curve_lines(env_id: str = ENV_ID, names=tuple(CURVE_LINES)) -> dict[str, float]:
+    """Each controller of ``names`` (keys of :data:`CURVE_LINES`): its mean RMSE on the learning-curve seeds,
+    its residual view of ``env_id`` with zero action."""
     import gymnasium as gym
 
     from pdqp_gym.agents.callbacks import rollout
 
     out = {}
-    for name, (mode, controller) in CURVE_LINES.items():
+    for name in names:
+        mode, controller = CURVE_LINES[name]
         kwargs = {"mode": mode} if controller is None else {"mode": mode, "controller": controller}
-        env = gym.make(ENV_ID, **kwargs).unwrapped
+        env = gym.make(env_id, **kwargs).unwrapped
 
         class Zero:
             def predict(self, obs, deterministic=True, _env=env):

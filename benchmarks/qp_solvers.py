@@ -38,12 +38,13 @@ ALL_CONTROLLERS = ["pd", "pd_gravity", "io_linearization", "io_qp", "robust_io_q
 clock = time.perf_counter
 
 
-def trajectory(steps: int = 10_000) -> list[tuple[float, np.ndarray, np.ndarray]]:
-    env = gym.make(ENV, mass_scale=3.0)
-    ctrl = make("mf_pdqp", env)
-    _, info = env.reset(seed=0, options={"initial_state": X0})
+def record_states(env, ctrl, options=None, steps: int | None = None) -> list:
+    """The states ``(t, q, q̇)`` (float, arrays) ``env`` visits under ``ctrl`` from ``reset(seed=0,
+    options=options)``: every env step until the episode ends, or the first ``steps`` of them. Closes
+    ``env``."""
+    _, info = env.reset(seed=0, options=options)
     states = []
-    for _ in range(steps):
+    while steps is None or len(states) < steps:
         states.append((info["t"], info["q"].copy(), info["qd"].copy()))
         _, _, terminated, truncated, info = env.step(ctrl(info["t"], info["q"], info["qd"]))
         if terminated or truncated:
@@ -52,29 +53,36 @@ def trajectory(steps: int = 10_000) -> list[tuple[float, np.ndarray, np.ndarray]
     return states
 
 
+def solver_case(qp) -> tuple:
+    """One QP as the benchmarks time it: ``(the project's solver on it, qpsolvers' dense arguments
+    (P, q, G, h), its solution as a vector (x, δ))``; the two functions take no argument."""
+    dense = qp.to_dense()
+    up, lo = np.isfinite(dense.upper), np.isfinite(dense.lower)
+    G = np.vstack([dense.A[up], -dense.A[lo]])
+    h = np.concatenate([dense.upper[up], -dense.lower[lo]])
+
+    def exact():
+        return solve(qp)
+
+    def vector():
+        x, _, delta, _, _ = solve(qp)
+        return np.r_[np.asarray(x, dtype=float), delta]
+
+    return exact, (dense.H, dense.f, G, h), vector
+
+
+def trajectory(steps: int = 10_000) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    env = gym.make(ENV, mass_scale=3.0)
+    return record_states(env, make("mf_pdqp", env), {"initial_state": X0}, steps)
+
+
 def qp_sequence(name: str, states) -> list:
-    """Per state: (the project's solver on the controller's QP, qpsolvers arguments (P, q, G, h),
-    the solution as a vector (x, δ))."""
+    """Per state: :func:`solver_case` of the controller's QP (ClfBoxQP for the PD-QPs, ClfPolytopeQP for
+    the IO-QP)."""
     env = gym.make(ENV, mass_scale=3.0)
     ctrl = make(name, env)
     env.close()
-    problems = []
-    for t, q, qd in states:
-        qp = ctrl.build(t, q.tolist(), qd.tolist())  # ClfBoxQP (PD-QPs), ClfPolytopeQP (IO-QP)
-        dense = qp.to_dense()
-
-        def exact(qp=qp):
-            return solve(qp)
-
-        def vector(qp=qp):
-            x, _, delta, _, _ = solve(qp)
-            return np.r_[x, delta]
-
-        up, lo = np.isfinite(dense.upper), np.isfinite(dense.lower)
-        G = np.vstack([dense.A[up], -dense.A[lo]])
-        h = np.concatenate([dense.upper[up], -dense.lower[lo]])
-        problems.append((exact, (dense.H, dense.f, G, h), vector))
-    return problems
+    return [solver_case(ctrl.build(t, q.tolist(), qd.tolist())) for t, q, qd in states]
 
 
 def time_calls(fn, items) -> np.ndarray:

@@ -1,27 +1,49 @@
-"""Sample efficiency over training seeds, and safety during training, on the cart-pole.
+"""Sample efficiency over training seeds, and safety during training: the cart-pole (PPO and SAC) and the
+biped's honest step (PPO).
 
-    python benchmarks/sample_efficiency.py train      # 15 pdqp-train runs, at most --parallel at a time
-    python benchmarks/sample_efficiency.py evaluate   # curves, training-safety totals, tables
-    python benchmarks/sample_efficiency.py figure     # docs/figures/sample_efficiency_cartpole.png
+    python benchmarks/sample_efficiency.py train [--study S]     # the study's pdqp-train runs, 2 at a time
+    python benchmarks/sample_efficiency.py evaluate [--study S]  # curves, training-safety totals, tables
+    python benchmarks/sample_efficiency.py figure [--study S]    # docs/figures/sample_efficiency_<S>.png
+    python benchmarks/sample_efficiency.py heldout --study biped  # the final models on the 30 test seeds
 
-Protocol (fixed before any result was looked at): round two's (``benchmarks/published_modes.py``):
-PPO with the documented defaults (``pdqp_gym.agents.algorithms``), 100 000 env steps, one env
-(``--n-envs 1 --vec dummy --torch-threads 1``), ``pdqp_gym/CartPoleTrackResidual-v0`` (mass scale
-~ U(1, 3) per episode), for the modes of :data:`MODES` and the training seeds :data:`SEEDS`
-(queued seed by seed, so whole seeds complete first). ``--max-minutes`` is a safety cap only
-(:data:`MAX_MINUTES`).
+The studies (:data:`STUDIES`; ``--study``, default ``cartpole``), each a protocol fixed before any of its
+results was looked at:
+
+- ``cartpole``: round two's (``benchmarks/published_modes.py``): PPO with the documented defaults
+  (``pdqp_gym.agents.algorithms``), 100 000 env steps, one env (``--n-envs 1 --vec dummy --torch-threads
+  1``), ``pdqp_gym/CartPoleTrackResidual-v0`` (mass scale ~ U(1, 3) per episode), the five modes of
+  :data:`CARTPOLE_MODES`, training seeds 1, 2, 0 (queued seed by seed, so whole seeds complete first).
+- ``cartpole_sac``: the same with SAC (its documented defaults: 64×64, buffer 300 000, batch 256, 2 000
+  random steps first, lr 3e-4, τ 0.005, one gradient step per env step, γ 0.98, automatic entropy
+  coefficient), the five modes, training seeds 0, 1, 2 (seed 0 of every mode first: a SAC run costs
+  ~3× a PPO run's wall time here).
+- ``biped``: round two's one-step protocol (``benchmarks/biped_agents.py``, ``residual_ppo_step_v2``):
+  PPO with the documented defaults, 100 000 env steps, one env, ``pdqp_gym/Biped5StepResidual-v1`` (the
+  honest ``Biped5Step-v2`` under a residual view, mass scale ~ U(1, 3)), learning-curve points every
+  20 000 env steps; modes ``reference`` (the residual on mf_pdqp's u_ref, round two's shipped agent),
+  ``raw`` (plain PPO on the torques, the residual view's reward and physical checks unchanged) and ``clf``
+  (Choi et al.'s corrections of the CLF row of the biped's model-based PD-QP, on its output-space input),
+  training seeds 1, 2, 0.
+
+``--max-minutes`` is a safety cap only (the study's ``max_minutes``); a run stopped by it is partial, and
+``train --max-minutes M`` with a larger M resumes it.
 
 Measured per run, by ``pdqp-train`` itself:
 
-- ``evaluations.csv``: the learning curve, every 10 000 env steps, on seeds 9000–9003 (never used by
-  the training env): tracking RMSE, limit joint-steps and failed episodes of the deterministic policy;
+- ``evaluations.csv``: the learning curve, on seeds 9000–9003 (never used by the training env): tracking
+  RMSE, limit joint-steps and failed episodes (on the biped: episodes that did not complete the honest
+  step) of the deterministic policy;
 - ``training_safety.csv``: one row per *training* episode (``pdqp_gym.agents.callbacks.TrainingSafety``):
-  torque-limit joint-steps, CLF-row violations of the QP under the policy, how the episode ended.
+  torque-limit joint-steps, contact violations (the biped's), CLF-row violations of the QP under the
+  policy, how the episode ended.
 
-``evaluate`` writes ``docs/figures/sample_efficiency_cartpole_curves.csv`` (every run's curve),
+``evaluate`` writes ``docs/figures/sample_efficiency_<S>_curves.csv`` (every run's curve),
 ``..._training_safety.csv`` (every run's totals), ``..._lines.csv`` (mf_pdqp, mb_pdqp and io_qp alone
 on the learning-curve seeds: their residual env with zero action) and ``..._summary.md``; ``figure``
-draws them. Bands are 95 % t-intervals over the training seeds (n in the legend).
+draws them. Bands are 95 % t-intervals over the training seeds (n in the legend). ``heldout`` (the biped)
+runs every final model and mf_pdqp, mb_pdqp in the harness's loop on ``benchmarks/biped_agents.py``'s
+test split (seeds 10000–10029, mass of seed s = ``default_rng(s).uniform(1, 3)``) and outside split
+(× 0.5, × 3.5 on seeds 10000–10004), into ``..._heldout.csv`` and ``..._heldout.md``.
 
 Resuming: a run folder with a model whose curve reached the budget is done and skipped; one with a
 ``config.json`` and no finished curve is continued with ``pdqp-train --resume`` (from its newest
@@ -39,6 +61,7 @@ import math
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -50,42 +73,84 @@ import residual_agents as ra  # noqa: E402  (ci95, load_average)
 from pdqp_gym.agents.callbacks import EVAL_COLUMNS, SAFETY_COLUMNS  # noqa: E402, F401
 
 FIGURES = ROOT / "docs" / "figures"
-PREFIX = "sample_efficiency_cartpole"
-ENV_ID = "pdqp_gym/CartPoleTrackResidual-v0"
 STEPS = 100_000
-COMMON = ["--env", ENV_ID, "--algo", "ppo", "--n-envs", "1", "--vec", "dummy", "--torch-threads", "1",
-          "--no-progress"]  # fmt: skip
-MAX_MINUTES = 30.0
-"""pdqp-train's ``--max-minutes``: a safety cap on a run's whole wall-clock time (all its processes),
-not part of the protocol; a run stopped by it is partial, and ``train --max-minutes M`` with a larger M
-resumes it."""
-MODES = {
+CARTPOLE_MODES = {
     "raw": ["--mode", "raw"],
     "raw_clfreward": ["--mode", "raw", "--env-kwargs", '{"reward":"clf"}'],
     "reference": ["--mode", "reference"],
     "clf": ["--mode", "clf"],
     "io_residual": ["--mode", "io_residual"],
 }
-"""Mode name -> the flags that differ from :data:`COMMON` (round two's runs)."""
-SEEDS = (1, 2, 0)
-"""Training seeds, in queue order."""
+"""Mode name -> the flags that differ from a study's common flags (round two's runs)."""
 QP_MODES = ("reference", "clf")
 """Modes whose applied input is a QP's solution (the QP-filtered agents); ``io_residual`` clips IO
 linearisation and ``raw`` clips the policy's torque."""
-LINES = ("mf_pdqp", "mb_pdqp", "io_qp")
 ROUND_TWO = {"raw": "residual_ppo_raw_1env", "raw_clfreward": "residual_ppo_raw_clfreward",
              "reference": "residual_ppo_reference_1env", "clf": "residual_ppo_clf",
              "io_residual": "residual_ppo_io_residual"}  # fmt: skip
-"""Mode -> round two's seed-0 run of the same protocol (``benchmarks/published_modes.py``, its folder
-``runs/agents2/<name>``; its ``--max-minutes 15`` cap was not reached). ``evaluate --round-two DIR``
-uses it as seed 0 where this study's own seed-0 run is not done. Those runs predate the
-training-safety record: their training falls come from their SB3 Monitor files (an episode shorter
-than :data:`HORIZON` agent steps ended in a fall or divergence), their torque-limit and CLF counts
-are missing."""
+"""Mode -> round two's seed-0 cart-pole PPO run of the same protocol (``benchmarks/published_modes.py``, its
+folder ``runs/agents2/<name>``; its ``--max-minutes 15`` cap was not reached). ``evaluate --round-two DIR``
+uses it as seed 0 where this study's own seed-0 run is not done. Those runs predate the training-safety
+record: their training falls come from their SB3 Monitor files (an episode shorter than :data:`HORIZON`
+agent steps ended in a fall or divergence), their torque-limit and CLF counts are missing."""
 HORIZON = 500
 """Agent steps of a full cart-pole episode (10 s at 50 Hz)."""
 EARLY = 50_000
 """Training falls are also counted over the first EARLY env steps."""
+
+
+@dataclass(frozen=True)
+class Study:
+    """One protocol: a residual env, an algorithm, the modes and training seeds (module docstring)."""
+
+    name: str
+    env_id: str
+    algo: str
+    modes: dict
+    seeds: tuple
+    eval_every: int
+    checkpoints: tuple
+    """The summary's two intermediate learning-curve points [env steps]."""
+    max_minutes: float
+    lines: tuple
+    round_two: dict
+    """Mode -> an earlier seed-0 run of the same protocol (``--round-two``); empty: none."""
+    title: str
+    contact: bool = False
+    """Whether the robot has contacts whose violations the tables and the figure count."""
+
+    @property
+    def prefix(self) -> str:
+        return f"sample_efficiency_{self.name}"
+
+    @property
+    def common(self) -> list[str]:
+        every = [] if self.eval_every == 10_000 else ["--eval-every", str(self.eval_every)]
+        return ["--env", self.env_id, "--algo", self.algo, "--n-envs", "1", "--vec", "dummy",
+                "--torch-threads", "1", *every, "--no-progress"]  # fmt: skip
+
+
+CARTPOLE = Study(
+    name="cartpole", env_id="pdqp_gym/CartPoleTrackResidual-v0", algo="ppo", modes=CARTPOLE_MODES,
+    seeds=(1, 2, 0), eval_every=10_000, checkpoints=(20_000, 50_000), max_minutes=30.0,
+    lines=("mf_pdqp", "mb_pdqp", "io_qp"), round_two=ROUND_TWO,
+    title="Cart-pole, PPO, mass scale ~ U(1, 3)",
+)  # fmt: skip
+STUDIES = {
+    "cartpole": CARTPOLE,
+    "cartpole_sac": Study(
+        name="cartpole_sac", env_id=CARTPOLE.env_id, algo="sac", modes=CARTPOLE_MODES, seeds=(0, 1, 2),
+        eval_every=10_000, checkpoints=(20_000, 50_000), max_minutes=40.0, lines=CARTPOLE.lines,
+        round_two={}, title="Cart-pole, SAC, mass scale ~ U(1, 3)",
+    ),
+    "biped": Study(
+        name="biped", env_id="pdqp_gym/Biped5StepResidual-v1", algo="ppo",
+        modes={m: ["--mode", m] for m in ("reference", "raw", "clf")}, seeds=(1, 2, 0),
+        eval_every=20_000, checkpoints=(20_000, 60_000), max_minutes=40.0,
+        lines=("mf_pdqp", "mb_pdqp", "io_qp"), round_two={},
+        title="Biped, one honest step (Biped5StepResidual-v1), PPO, mass scale ~ U(1, 3)", contact=True,
+    ),
+}  # fmt: skip
 
 
 class StudyError(RuntimeError):
@@ -97,11 +162,12 @@ def run_dir(runs: Path, mode: str, seed: int) -> Path:
 
 
 def command(runs: Path, mode: str, seed: int, exe: str = "pdqp-train", steps: int = STEPS,
-            max_minutes: float = MAX_MINUTES) -> list[str]:  # fmt: skip
+            max_minutes: float | None = None, study: Study = CARTPOLE) -> list[str]:  # fmt: skip
     """The ``pdqp-train`` command of one run; ``--resume`` when its folder holds a started run."""
     out = run_dir(runs, mode, seed)
-    cmd = [exe, *COMMON, "--max-minutes", f"{max_minutes:g}", "--steps", str(steps), "--seed", str(seed),
-           *MODES[mode], "--out", str(out)]  # fmt: skip
+    minutes = study.max_minutes if max_minutes is None else max_minutes
+    cmd = [exe, *study.common, "--max-minutes", f"{minutes:g}", "--steps", str(steps), "--seed", str(seed),
+           *study.modes[mode], "--out", str(out)]  # fmt: skip
     if state(out, steps) == "partial":
         cmd.append("--resume")
     return cmd
@@ -187,7 +253,8 @@ def running(out: Path) -> bool:
     return str(out).encode() in cmdline
 
 
-def queue(runs: Path, seeds=SEEDS, modes=tuple(MODES), steps: int = STEPS) -> list[tuple[str, int]]:
+def queue(runs: Path, seeds=CARTPOLE.seeds, modes=tuple(CARTPOLE_MODES),
+          steps: int = STEPS) -> list[tuple[str, int]]:  # fmt: skip
     """The runs still to train, seed by seed (so whole seeds complete first); runs that another ``train``
     process is training are left to it."""
     return [(m, s) for s in seeds for m in modes
@@ -200,8 +267,8 @@ def _record(out: Path, entry: dict) -> None:
     path.write_text(json.dumps({"attempts": [*attempts, entry]}, indent=2) + "\n")
 
 
-def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps: int = STEPS,
-          max_minutes: float = MAX_MINUTES) -> None:  # fmt: skip
+def train(runs: Path, seeds=CARTPOLE.seeds, modes=tuple(CARTPOLE_MODES), parallel: int = 2,
+          steps: int = STEPS, max_minutes: float | None = None, study: Study = CARTPOLE) -> None:  # fmt: skip
     """Train the queue, at most ``parallel`` runs at a time (counting those another ``train`` process
     runs), each under ``nice -n 10``. A run that exits with an error is not retried by this process."""
     exe = str(Path(sys.executable).with_name("pdqp-train"))
@@ -217,7 +284,7 @@ def train(runs: Path, seeds=SEEDS, modes=tuple(MODES), parallel: int = 2, steps:
             started.add((mode, seed))
             out = run_dir(runs, mode, seed)
             out.parent.mkdir(parents=True, exist_ok=True)
-            cmd = command(runs, mode, seed, exe, steps, max_minutes)
+            cmd = command(runs, mode, seed, exe, steps, max_minutes, study)
             log = out.with_suffix(".log").open("a")
             proc = subprocess.Popen(["nice", "-n", "10", *cmd], stdout=log, stderr=subprocess.STDOUT)
             out.mkdir(parents=True, exist_ok=True)
@@ -279,12 +346,11 @@ def _nanmax(values) -> float:
     return float(np.nanmax(arr)) if np.isfinite(arr).any() else math.nan
 
 
-def lines() -> dict[str, float]:
-    """mf_pdqp, mb_pdqp and io_qp alone on the learning-curve seeds (published_modes.curve_lines)."""
+def lines(study: Study = CARTPOLE) -> dict[str, float]:
+    """The study's controllers alone on the learning-curve seeds (published_modes.curve_lines)."""
     import published_modes as pm
 
-    values = pm.curve_lines()
-    return {name: values[name] for name in LINES}
+    return pm.curve_lines(study.env_id, study.lines)
 
 
 def mean_ci(values) -> tuple[float, float, int]:
@@ -293,21 +359,24 @@ def mean_ci(values) -> tuple[float, float, int]:
     return (float(arr.mean()) if len(arr) else math.nan), ra.ci95(arr), len(arr)
 
 
-def source(runs: Path, mode: str, seed: int, round_two: Path | None) -> Path | None:
+def source(runs: Path, mode: str, seed: int, round_two: Path | None, study: Study = CARTPOLE) -> Path | None:
     """The finished run folder of (mode, seed): this study's, else round two's seed 0, else None."""
     out = run_dir(runs, mode, seed)
     if state(out) == "done":
         return out
-    if seed == 0 and round_two is not None and state(round_two / ROUND_TWO[mode]) == "done":
-        return round_two / ROUND_TWO[mode]
+    earlier = study.round_two.get(mode)
+    if seed == 0 and round_two is not None and earlier and state(round_two / earlier) == "done":
+        return round_two / earlier
     return None
 
 
-def evaluate(runs: Path, seeds=SEEDS, round_two: Path | None = None) -> None:
+def evaluate(runs: Path, seeds=CARTPOLE.seeds, round_two: Path | None = None,
+             study: Study = CARTPOLE) -> None:  # fmt: skip
     curves, totals = [], []
-    for mode in MODES:
+    prefix = study.prefix
+    for mode in study.modes:
         for seed in sorted(seeds):
-            out = source(runs, mode, seed, round_two)
+            out = source(runs, mode, seed, round_two, study)
             if out is None:
                 print(f"{mode} seed {seed}: not trained to {STEPS} env steps; left out")
                 continue
@@ -316,15 +385,15 @@ def evaluate(runs: Path, seeds=SEEDS, round_two: Path | None = None) -> None:
             totals.append({**run_totals(mode, seed, out), "folder": str(out)})
     if not totals:
         raise StudyError(f"no finished run under {runs}; run `train` first")
-    _write_csv(FIGURES / f"{PREFIX}_curves.csv", curves)
-    _write_csv(FIGURES / f"{PREFIX}_training_safety.csv", totals)
+    _write_csv(FIGURES / f"{prefix}_curves.csv", curves)
+    _write_csv(FIGURES / f"{prefix}_training_safety.csv", totals)
     _write_csv(
-        FIGURES / f"{PREFIX}_lines.csv", [{"controller": k, "rmse_mean": v} for k, v in lines().items()]
+        FIGURES / f"{prefix}_lines.csv", [{"controller": k, "rmse_mean": v} for k, v in lines(study).items()]
     )
     grid_curves = _training_grid(totals)
-    _write_csv(FIGURES / f"{PREFIX}_training_cumulative.csv", grid_curves)
-    text = summary(curves, totals)
-    (FIGURES / f"{PREFIX}_summary.md").write_text(text + "\n")
+    _write_csv(FIGURES / f"{prefix}_training_cumulative.csv", grid_curves)
+    text = summary(curves, totals, study)
+    (FIGURES / f"{prefix}_summary.md").write_text(text + "\n")
     print(text)
 
 
@@ -335,14 +404,15 @@ def _training_grid(totals: list[dict]) -> list[dict]:
         rows = read_safety(Path(t["folder"]) / "training_safety.csv")
         falls = cumulative([{**r, "failed": int(r["failed"])} for r in rows], "failed", grid)
         hits = cumulative(rows, "torque_limit_joint_steps", grid)
+        contact = cumulative(rows, "contact_violations", grid)
         steps = cumulative(rows, "agent_steps", grid)
         if t["mode"] in QP_MODES:
             relaxed = 100 * cumulative(rows, "clf_relaxed_agent_steps", grid) / np.maximum(steps, 1)
         else:
             relaxed = np.full(len(grid), math.nan)
         out += [{"mode": t["mode"], "seed": t["seed"], "timesteps": int(g), "falls": int(f),
-                 "torque_limit_joint_steps": h, "clf_relaxed_percent": v}
-                for g, f, h, v in zip(grid, falls, hits, relaxed)]  # fmt: skip
+                 "torque_limit_joint_steps": h, "contact_violations": k, "clf_relaxed_percent": v}
+                for g, f, h, k, v in zip(grid, falls, hits, contact, relaxed)]  # fmt: skip
     return out
 
 
@@ -362,30 +432,38 @@ def _cell(values, digits: int = 4, n_all: int | None = None) -> str:
     return text + (f" (n={n})" if n_all is not None and n < n_all else "")
 
 
-def summary(curves: list[dict], totals: list[dict]) -> str:
-    """Markdown: per mode, the held-out RMSE at 20 000 and 50 000 env steps and at the end, and the
+def _steps_label(steps: int) -> str:
+    return f"{steps:,}".replace(",", " ")
+
+
+def summary(curves: list[dict], totals: list[dict], study: Study = CARTPOLE) -> str:
+    """Markdown: per mode, the held-out RMSE at the study's two checkpoints and at the end, and the
     training-time safety totals; mean ± 95 % t-interval over the n training seeds."""
-    head = ["| mode | n seeds | held-out RMSE at 20k | at 50k | final (100 352) | final held-out limit "
-            "joint-steps / failed episodes (Σ over seeds) | training episodes | training falls | of them in "
-            "the first 50k | training torque-limit joint-steps | CLF row violated [% of agent steps] | "
-            "max δ |",
-            "|" + "---|" * 12]  # fmt: skip
-    for mode in MODES:
+    first, second = study.checkpoints
+    final = max(t["final_timesteps"] for t in totals)
+    contact = " training contact violations [physics steps] |" if study.contact else ""
+    head = [f"| mode | n seeds | held-out RMSE at {first // 1000}k | at {second // 1000}k | final "
+            f"({_steps_label(final)}) | final held-out limit joint-steps / failed episodes (Σ over seeds) | "
+            "training episodes | training falls | of them in the first 50k | training torque-limit "
+            f"joint-steps |{contact} CLF row violated [% of agent steps] | max δ |",
+            "|" + "---|" * (12 + study.contact)]  # fmt: skip
+    for mode in study.modes:
         mine = [t for t in totals if t["mode"] == mode]
         if not mine:
             continue
         n = len(mine)
         at = {k: [r["rmse_mean"] for r in curves if r["mode"] == mode and r["timesteps"] == k]
-              for k in (20_000, 50_000)}  # fmt: skip
+              for k in study.checkpoints}  # fmt: skip
         col = {k: [t[k] for t in mine] for k in mine[0]}
         dmax = _nanmax(col["delta_max"])
         head.append(
-            f"| {mode} | {n} | {_cell(at[20_000])} | {_cell(at[50_000])} | {_cell(col['final_rmse'])} | "
+            f"| {mode} | {n} | {_cell(at[first])} | {_cell(at[second])} | {_cell(col['final_rmse'])} | "
             f"{sum(col['final_limit_hit_steps'])} / {sum(col['final_failures'])} | "
             f"{_cell(col['episodes'], 0)} | "
             f"{_cell(col['falls'], 1)} | {_cell(col['falls_first_50k'], 1)} | "
             f"{_cell(col['torque_limit_joint_steps'], 0, n)} | "
-            f"{_cell([100 * v for v in col['clf_relaxed_fraction']], 1, n)} | "
+            + (f"{_cell(col['contact_violations'], 0, n)} | " if study.contact else "")
+            + f"{_cell([100 * v for v in col['clf_relaxed_fraction']], 1, n)} | "
             f"{'—' if not math.isfinite(dmax) else f'{dmax:.3g}'} |"
         )
     runs_ = ["| mode | seed | folder | wall-clock of the run [s] | load before (1/5/15 min) | final held-out "
@@ -412,19 +490,21 @@ def _band(ax, x, ys, label, color, log=False, high=math.inf):
         ax.fill_between(x, low, np.minimum(mean + half, high), color=color, alpha=0.2, lw=0)
 
 
-def _snap(rows: list[dict]) -> list[dict]:
-    """Learning-curve rows on the common grid: the 10 000-step points, and each run's last point as 100 352
-    (a run resumed after its cap ends a rollout earlier, at 100 287; its point at the cap is left out)."""
+def _snap(rows: list[dict], every: int = 10_000) -> list[dict]:
+    """Learning-curve rows on the common grid: the points at multiples of ``every``, and each run's last
+    point at the latest last point of all runs (100 352 for PPO's whole rollouts of 1 024; a run resumed
+    after its cap ends a rollout earlier, at 100 287, and its point at the cap is left out)."""
     last = {}
     for r in rows:
         key = (r["mode"], r["seed"])
         last[key] = max(last.get(key, 0), int(r["timesteps"]))
+    final = max(last.values())
     out = []
     for r in rows:
         t = int(r["timesteps"])
         if t == last[(r["mode"], r["seed"])]:
-            out.append({**r, "timesteps": 100_352})
-        elif t % 10_000 == 0:
+            out.append({**r, "timesteps": final})
+        elif t % every == 0:
             out.append(r)
     return out
 
@@ -438,88 +518,174 @@ def _group(rows: list[dict], mode: str, key: str) -> tuple[np.ndarray, np.ndarra
     return np.array(xs), np.array([[table[(s, x)] for x in xs] for s in full])
 
 
-def figure() -> None:
+def figure(study: Study = CARTPOLE) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     def load(name):
-        with (FIGURES / f"{PREFIX}_{name}.csv").open() as f:
+        with (FIGURES / f"{study.prefix}_{name}.csv").open() as f:
             return list(csv.DictReader(f))
 
-    curves, grid, lines_ = _snap(load("curves")), load("training_cumulative"), load("lines")
-    colors = dict(zip(MODES, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
-    fig, axes = plt.subplots(2, 3, figsize=(16, 8.5))
-    (a, b, e), (c, d, f) = axes
-    panels = [(a, curves, "rmse_mean"), (b, curves, "limit_hit_steps"), (e, curves, "failures"),
-              (c, grid, "falls"), (d, grid, "torque_limit_joint_steps"),
-              (f, grid, "clf_relaxed_percent")]  # fmt: skip
-    for mode in MODES:
-        for ax, rows, key in panels:
+    curves, grid, lines_ = _snap(load("curves"), study.eval_every), load("training_cumulative"), load("lines")
+    colors = dict(zip(CARTPOLE_MODES, plt.rcParams["axes.prop_cycle"].by_key()["color"]))
+    cols = 3 + study.contact
+    fig, axes = plt.subplots(2, cols, figsize=(5.3 * cols, 8.5))
+    top, bottom = list(axes[0]), list(axes[1])
+    failure = "no honest step completed" if study.contact else "fell/diverged"
+    panels = [  # (axis, rows, column, title, y label)
+        (top[0], curves, "rmse_mean", "held-out RMSE", "held-out RMSE, seeds 9000–9003 [m, rad]"),
+        (top[1], curves, "limit_hit_steps", "held-out limit hits",
+         "held-out limit joint-steps (Σ over the 4 episodes)"),
+        (top[2], curves, "failures", "held-out failures", f"held-out episodes failed ({failure}, of 4)"),
+        (bottom[0], grid, "falls", "training failures", f"training episodes failed ({failure}), cumulative"),
+        (bottom[1], grid, "torque_limit_joint_steps", "training torque-limit hits",
+         "training torque-limit joint-steps, cumulative"),
+        *([(bottom[2], grid, "contact_violations", "training contact violations",
+            "training physics steps with a contact violation, cumulative")] if study.contact else []),
+        (bottom[-1], grid, "clf_relaxed_percent", "training CLF-row violations (QP modes)",
+         "training agent steps with the CLF row violated [%], cumulative"),
+    ]  # fmt: skip
+    rmse_ax, clf_ax = panels[0][0], panels[-1][0]
+    for mode in study.modes:
+        for ax, rows, key, _, _ in panels:
             x, ys = _group(rows, mode, key)
             if len(ys):
-                _band(ax, x, ys, mode, colors[mode], log=ax is a, high=100.0 if ax is f else math.inf)
+                high = 100.0 if ax is clf_ax else math.inf
+                _band(ax, x, ys, mode, colors[mode], log=ax is rmse_ax, high=high)
     for row, ls in zip(lines_, ("--", "-.", ":")):
-        a.axhline(float(row["rmse_mean"]), color="k", ls=ls, lw=1, label=f"{row['controller']} alone")
-    a.set_yscale("log")
-    a.set_ylabel("held-out RMSE, seeds 9000–9003 [m, rad]")
-    b.set_ylabel("held-out limit joint-steps (Σ over the 4 episodes)")
-    e.set_ylabel("held-out episodes failed (of 4)")
-    c.set_ylabel("training episodes failed (fell/diverged), cumulative")
-    d.set_ylabel("training torque-limit joint-steps, cumulative")
-    d.set_yscale("symlog", linthresh=100)
-    f.set_ylabel("training agent steps with the CLF row violated [%], cumulative")
-    titles = ["held-out RMSE", "held-out limit hits", "held-out failures", "training falls",
-              "training torque-limit hits", "training CLF-row violations (QP modes)"]  # fmt: skip
-    for ax, title in zip((a, b, e, c, d, f), titles):
+        rmse_ax.axhline(float(row["rmse_mean"]), color="k", ls=ls, lw=1, label=f"{row['controller']} alone")
+    rmse_ax.set_yscale("log")
+    for ax, _, key, title, ylabel in panels:
         ax.set_title(title, fontsize=10)
-    for ax in axes.ravel():
+        ax.set_ylabel(ylabel)
+        if key in ("torque_limit_joint_steps", "contact_violations"):
+            ax.set_yscale("symlog", linthresh=100)
         ax.grid(True, which="both", alpha=0.3)
         ax.set_xlabel("env steps (agent steps at 50 Hz, 1 env)")
-    a.legend(fontsize=7, ncol=2)
-    for ax in (b, e, c, d, f):
-        if ax.get_legend_handles_labels()[0]:
+        if ax is not rmse_ax and ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    fig.suptitle("Cart-pole, PPO, mass scale ~ U(1, 3): mean over n training seeds, band = 95 % t-interval "
-                 "over seeds (clipped at 0, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
+    rmse_ax.legend(fontsize=7, ncol=2)
+    for ax in top[3:]:
+        ax.axis("off")
+    fig.suptitle(f"{study.title}: mean over n training seeds, band = 95 % t-interval over seeds (clipped at "
+                 "0, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
     fig.tight_layout()
-    fig.savefig(FIGURES / f"{PREFIX}.png", dpi=110)
+    path = FIGURES / f"{study.prefix}.png"
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    print(f"wrote {FIGURES / f'{PREFIX}.png'}")
+    print(f"wrote {path}")
+
+
+HELDOUT_CONTROLLERS = ("mf_pdqp", "mb_pdqp")
+"""The controllers the biped's final models are compared with on the held-out splits."""
+
+
+def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE) -> None:
+    """The biped's final models and :data:`HELDOUT_CONTROLLERS` on biped_agents.py's test and outside
+    splits, in the harness's loop (module docstring): ``..._heldout.csv`` (an episode per row) and
+    ``..._heldout.md`` (per mode, mean ± 95 % t-interval over the training seeds)."""
+    import biped_agents as ba
+    import gymnasium as gym
+
+    from pdqp_gym import baselines
+    from pdqp_gym.agents import make_controller
+
+    if not study.contact:
+        raise StudyError(f"heldout is the biped's (--study biped), not {study.name}'s")
+    env = gym.make(ba.BASE_ENVS["step"])
+    ctrls = {(name, -1): baselines.make(name, env) for name in HELDOUT_CONTROLLERS}
+    for mode in study.modes:
+        for seed in sorted(seeds):
+            out = run_dir(runs, mode, seed)
+            if state(out) != "done":
+                print(f"{mode} seed {seed}: not trained to {STEPS} env steps; left out")
+                continue
+            ctrls[(mode, seed)] = make_controller(f"residual_ppo:{out / 'model.zip'}", env)
+    env.close()
+    cases = ba.cases()
+    rows = []
+    for i, ((name, seed), ctrl) in enumerate(ctrls.items()):
+        start = time.perf_counter()
+        for split, mass, case_seed in cases:
+            rows.append({"controller": name, "training_seed": seed, "split": split, "mass_scale": mass,
+                         "seed": case_seed, **ba.episode(ctrl, "step", mass, case_seed)})  # fmt: skip
+        print(f"[{i + 1}/{len(ctrls)}] {name} seed {seed}: {len(cases)} episodes in "
+              f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
+    _write_csv(FIGURES / f"{study.prefix}_heldout.csv", rows)
+    text = heldout_summary(rows)
+    (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
+    print(text)
+
+
+def heldout_summary(rows: list[dict]) -> str:
+    """Markdown: per controller (a learned mode over its training seeds) and split, the completed honest
+    steps, those passing the independent contact check, the contact violations (episodes ending in
+    ``liftoff`` or ``slip``), the limit joint-steps and the episode output RMSE."""
+    head = ["| controller | training seeds | split | episodes | steps completed | of them passing the "
+            "independent check | contact violations (episodes) | limit joint-steps | episode output RMSE |",
+            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        for split in ("test", "outside"):
+            mine = [r for r in rows if r["controller"] == name and r["split"] == split]
+            if not mine:
+                continue
+            seeds = sorted({int(r["training_seed"]) for r in mine})
+            per = [[r for r in mine if int(r["training_seed"]) == s] for s in seeds]
+
+            def cell(fn, digits=1, per=per, seeds=seeds):
+                if seeds == [-1]:  # a controller: one number
+                    return f"{fn(per[0]):.{digits}f}"
+                return _cell([fn(group) for group in per], digits)
+
+            head.append(
+                f"| {name} | {'—' if seeds == [-1] else len(seeds)} | {split} | {len(per[0])} | "
+                f"{cell(lambda g: sum(int(r['steps']) for r in g))} | "
+                f"{cell(lambda g: sum(r['independent_check'] == 'passed' for r in g))} | "
+                f"{cell(lambda g: sum(int(r['contact_violations']) for r in g))} | "
+                f"{cell(lambda g: sum(int(r['limit_hits']) for r in g), 0)} | "
+                f"{cell(lambda g: float(np.mean([float(r['rmse']) for r in g])), 4)} |"
+            )
+    return "\n".join(head)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate", "figure"))
-    parser.add_argument("--runs", default=str(ROOT / "runs" / "sample_efficiency"), help="run folders")
-    parser.add_argument("--seeds", default=",".join(map(str, SEEDS)), help="training seeds, in queue order")
-    parser.add_argument("--modes", default=",".join(MODES), help=f"subset of {', '.join(MODES)}")
+    parser.add_argument("command", choices=("train", "evaluate", "figure", "heldout"))
+    parser.add_argument("--study", default="cartpole", choices=tuple(STUDIES), help="the protocol")
+    parser.add_argument("--runs", default=None, help="run folders (default runs/sample_efficiency[_S])")
+    parser.add_argument("--seeds", default=None, help="training seeds, in queue order (default: the study's)")
+    parser.add_argument("--modes", default=None, help="a subset of the study's modes")
     parser.add_argument("--parallel", type=int, default=2, help="training processes at a time")
     parser.add_argument("--round-two", default=None,
                         help="evaluate: round two's run folders (runs/agents2), used as seed 0 where "
                         "this study has none")  # fmt: skip
-    parser.add_argument(
-        "--max-minutes",
-        type=float,
-        default=MAX_MINUTES,
-        help="pdqp-train's cap on a run's whole wall-clock time (a safety cap)",
-    )
+    parser.add_argument("--max-minutes", type=float, default=None,
+                        help="pdqp-train's cap on a run's whole wall-clock time (a safety cap; default: the "
+                        "study's)")  # fmt: skip
     parser.add_argument("--steps", type=int, default=STEPS, help="env steps per run (the protocol: 100000)")
     args = parser.parse_args(argv)
-    runs = Path(args.runs)
-    seeds = tuple(int(s) for s in args.seeds.split(","))
-    modes = tuple(args.modes.split(","))
-    unknown = [m for m in modes if m not in MODES]
+    study = STUDIES[args.study]
+    suffix = "" if study is CARTPOLE else "_" + study.name.removeprefix("cartpole_")
+    runs = Path(args.runs) if args.runs else ROOT / "runs" / f"sample_efficiency{suffix}"
+    try:
+        seeds = tuple(int(s) for s in args.seeds.split(",")) if args.seeds else study.seeds
+    except ValueError:
+        parser.error(f"--seeds must be comma-separated integers, not {args.seeds!r}")
+    modes = tuple(args.modes.split(",")) if args.modes else tuple(study.modes)
+    unknown = [m for m in modes if m not in study.modes]
     if unknown or args.parallel < 1:
-        parser.error(f"--modes must be among {', '.join(MODES)} and --parallel >= 1")
+        parser.error(f"--modes must be among {', '.join(study.modes)} and --parallel >= 1")
     try:
         if args.command == "train":
-            train(runs, seeds, modes, args.parallel, args.steps, args.max_minutes)
+            train(runs, seeds, modes, args.parallel, args.steps, args.max_minutes, study)
         elif args.command == "evaluate":
-            evaluate(runs, seeds, Path(args.round_two) if args.round_two else None)
+            evaluate(runs, seeds, Path(args.round_two) if args.round_two else None, study)
+        elif args.command == "heldout":
+            heldout(runs, seeds, study)
         else:
-            figure()
+            figure(study)
     except StudyError as exc:
         print(f"sample_efficiency: error: {exc}", file=sys.stderr)
         return 2

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +16,7 @@ pytest.importorskip("stable_baselines3")
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "sample_efficiency.py"
 _SPEC = importlib.util.spec_from_file_location("sample_efficiency", SCRIPT)
 se = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = se  # its dataclass resolves its annotations through sys.modules
 _SPEC.loader.exec_module(se)
 
 HEADER = ",".join(se.EVAL_COLUMNS) + "\n"
@@ -89,7 +92,7 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     """Two seeds of two modes with known curves and training episodes: the table's mean ± 95 % t-interval
     and the totals are the hand-computed ones; the figure is written."""
     monkeypatch.setattr(se, "FIGURES", tmp_path / "figures")
-    monkeypatch.setattr(se, "lines", lambda: {"mf_pdqp": 0.2, "mb_pdqp": 0.1, "io_qp": 0.15})
+    monkeypatch.setattr(se, "lines", lambda study: {"mf_pdqp": 0.2, "mb_pdqp": 0.1, "io_qp": 0.15})
     (tmp_path / "figures").mkdir()
     final = {("raw", 1): 0.010, ("raw", 2): 0.014, ("reference", 1): 0.020, ("reference", 2): 0.020}
     for (mode, seed), rmse in final.items():
@@ -104,7 +107,7 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
                    for k in range(4)]  # fmt: skip
         (folder / "training_safety.csv").write_text("".join(safety))
     se.evaluate(tmp_path / "runs", seeds=(1, 2))
-    text = (tmp_path / "figures" / f"{se.PREFIX}_summary.md").read_text()
+    text = (tmp_path / "figures" / f"{se.CARTPOLE.prefix}_summary.md").read_text()
     half = 12.706204736174707 * np.std([0.010, 0.014], ddof=1) / np.sqrt(2)  # t(0.975, 1) s / sqrt(n)
     assert f"| raw | 2 | 0.1000 ± 0.0000 | 0.1000 ± 0.0000 | 0.0120 ± {half:.4f} |" in text
     hits_half = 12.706204736174707 * np.std([160, 320], ddof=1) / np.sqrt(2)  # raw: 4·40 and 4·80 hits
@@ -112,7 +115,7 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     assert "| reference | 2 | 0.1000 ± 0.0000 | 0.1000 ± 0.0000 | 0.0200 ± 0.0000 |" in text
     assert "| 0.0 ± 0.0 | 0.0 ± 0.0 | 0 ± 0 | 20.0 ± 0.0 | 0.5 |" in text  # 100 of 500 agent steps
     se.figure()
-    assert (tmp_path / "figures" / f"{se.PREFIX}.png").stat().st_size > 10_000
+    assert (tmp_path / "figures" / f"{se.CARTPOLE.prefix}.png").stat().st_size > 10_000
 
 
 def test_a_run_another_train_process_runs_is_left_to_it(tmp_path):
@@ -137,3 +140,111 @@ def test_a_run_another_train_process_runs_is_left_to_it(tmp_path):
     assert not se.running(folder) and se.queue(tmp_path, seeds=(1,), modes=("clf",)) == [("clf", 1)]
     (folder / se.LOCK).write_text("not a pid\n")
     assert not se.running(folder)
+
+
+def _fabricate_biped(runs: Path) -> None:
+    """reference and raw, seeds 1 and 2, curves every 20 000 env steps; raw's training episodes violate
+    contact (30 · seed physics steps each) and fail, reference's complete their step."""
+    for mode in ("reference", "raw"):
+        for seed in (1, 2):
+            folder = fake_run(se.run_dir(runs, mode, seed), last_step=100_352)
+            rows = [f"{s},1.0,1.0,4,0.1,0.2,3.0,0,{seed},9000\n" for s in range(0, 100_000, 20_000)]
+            rows.append(f"100352,1.0,1.0,4,{0.05 if mode == 'raw' else 0.04},0.2,3.0,0,0,9000\n")
+            (folder / "evaluations.csv").write_text(HEADER + "".join(rows))
+            raw = mode == "raw"
+            end = "-1,-1.0,slip,True" if raw else "0,0.0,step_complete,False"
+            safety = [",".join(se.SAFETY_COLUMNS) + "\n"]
+            safety += [f"{25 * (k + 1)},0,25,1000,{7 if raw else 0},{30 * seed if raw else 0},0,{end}\n"
+                       for k in range(4)]  # fmt: skip
+            (folder / "training_safety.csv").write_text("".join(safety))
+
+
+def test_the_biped_study_counts_contact_violations(tmp_path, monkeypatch):
+    """The biped study's table has a contact column (Σ per run, mean ± t over seeds), its learning curve
+    snaps to its 20 000-step grid, and its figure has the contact panel; the cart-pole study has none."""
+    study = se.STUDIES["biped"]
+    monkeypatch.setattr(se, "FIGURES", tmp_path / "figures")
+    monkeypatch.setattr(se, "lines", lambda study: {"mf_pdqp": 0.13, "mb_pdqp": 0.02, "io_qp": 0.03})
+    (tmp_path / "figures").mkdir()
+    _fabricate_biped(tmp_path / "runs")
+    se.evaluate(tmp_path / "runs", seeds=(1, 2), study=study)
+    text = (tmp_path / "figures" / "sample_efficiency_biped_summary.md").read_text()
+    assert "| held-out RMSE at 20k | at 60k | final (100 352) |" in text
+    assert "training contact violations [physics steps] |" in text
+    half = 12.706204736174707 * np.std([120, 240], ddof=1) / np.sqrt(2)  # raw: 4·30 and 4·60
+    assert f"| 28 ± 0 | 180 ± {half:.0f} | — | — |" in text  # raw: 4·7 limit hits, then the contact column
+    assert (
+        "| reference | 2 | 0.1000 ± 0.0000 | 0.1000 ± 0.0000 | 0.0400 ± 0.0000 | 0 / 0 | 4 ± 0 | 0.0 ± 0.0 |"
+        in text
+    )
+    grid = list(
+        csv.DictReader((tmp_path / "figures" / "sample_efficiency_biped_training_cumulative.csv").open())
+    )
+    assert [float(r["contact_violations"]) for r in grid if r["mode"] == "raw" and r["seed"] == "2"][
+        -1
+    ] == 240
+    curves = list(csv.DictReader((tmp_path / "figures" / "sample_efficiency_biped_curves.csv").open()))
+    assert sorted({int(r["timesteps"]) for r in se._snap(curves, study.eval_every)}) == [
+        0, 20_000, 40_000, 60_000, 80_000, 100_352]  # fmt: skip
+    se.figure(study)
+    assert (tmp_path / "figures" / "sample_efficiency_biped.png").stat().st_size > 10_000
+
+
+def test_the_studies_commands(tmp_path):
+    """Each study's pdqp-train command: its env, algorithm, learning-curve interval and cap."""
+    sac = se.command(tmp_path, "clf", 0, study=se.STUDIES["cartpole_sac"])
+    assert sac[sac.index("--algo") + 1] == "sac" and sac[sac.index("--max-minutes") + 1] == "40"
+    assert "--eval-every" not in sac and sac[sac.index("--env") + 1] == "pdqp_gym/CartPoleTrackResidual-v0"
+    biped = se.command(tmp_path, "raw", 2, study=se.STUDIES["biped"])
+    assert biped[biped.index("--env") + 1] == "pdqp_gym/Biped5StepResidual-v1"
+    assert biped[biped.index("--eval-every") + 1] == "20000" and biped[biped.index("--mode") + 1] == "raw"
+    assert biped[biped.index("--seed") + 1] == "2" and biped[biped.index("--algo") + 1] == "ppo"
+
+
+def test_snap_keeps_an_exact_final_point():
+    """SAC's runs end at exactly 100 000 env steps: the final point stays there (not at PPO's 100 352)."""
+    rows = [{"mode": "raw", "seed": 0, "timesteps": t} for t in (0, 50_000, 90_000, 100_000)]
+    assert [r["timesteps"] for r in se._snap(rows)] == [0, 50_000, 90_000, 100_000]
+    rows += [{"mode": "clf", "seed": 0, "timesteps": t} for t in (0, 86_000, 100_287)]  # a resumed PPO run
+    assert [r["timesteps"] for r in se._snap(rows) if r["mode"] == "clf"] == [0, 100_287]
+
+
+def test_heldout_summary_by_training_seed():
+    """Steps, checks, contact violations and limit hits are summed per training seed, then mean ± t; a
+    controller (training seed −1) is one number."""
+
+    def row(name, seed, steps, hits):
+        return {
+            "controller": name,
+            "training_seed": seed,
+            "split": "test",
+            "steps": steps,
+            "limit_hits": hits,
+            "independent_check": "passed" if steps else "",
+            "contact_violations": 1 - steps,
+            "rmse": 0.1,
+        }
+
+    rows = [row("mf_pdqp", -1, 1, 10), row("mf_pdqp", -1, 0, 20)]
+    rows += [row("reference", s, k, 5) for s, ks in ((0, (1, 1)), (1, (1, 0))) for k in ks]
+    text = se.heldout_summary(rows)
+    assert "| mf_pdqp | — | test | 2 | 1.0 | 1.0 | 1.0 | 30 | 0.1000 |" in text
+    half = 12.706204736174707 * np.std([2, 1], ddof=1) / np.sqrt(2)
+    assert (
+        f"| reference | 2 | test | 2 | 1.5 ± {half:.1f} | 1.5 ± {half:.1f} | 0.5 ± {half:.1f} | 10 ± 0 |"
+        in text
+    )
+
+
+def test_bad_study_arguments(capsys):
+    with pytest.raises(SystemExit):
+        se.main(["evaluate", "--study", "arm"])
+    assert "invalid choice: 'arm'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        se.main(["train", "--study", "biped", "--modes", "io_residual"])  # no IO linearisation for the biped
+    assert "--modes must be among reference, raw, clf" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        se.main(["train", "--seeds", "1,two"])
+    assert "--seeds must be comma-separated integers" in capsys.readouterr().err
+    assert se.main(["heldout", "--study", "cartpole", "--runs", "/nonexistent"]) == 2
+    assert "heldout is the biped's" in capsys.readouterr().err
