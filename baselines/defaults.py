@@ -58,6 +58,8 @@ CARTPOLE: dict[str, dict] = {
 # k0 = ω/4 = 25 s⁻¹, inside (17), (19) and Λ of (32) with k1 = 0 (k0 < k_p/k_d = ω/2) (k0_bounds); Theorem
 # 1 covers only fully actuated robots, so for the biped these are the paper's conditions, not a guarantee;
 # IO-QPs ε = 1/ω = 0.01 s (the RES-CLF's LQR loop ÿ = −y/ε² − √3 ẏ/ε has the same bandwidth), Q = I;
+# IO linearisation (37) on the phase outputs μ = −K_p y − K_d ẏ with K_p = ω² [1/s²], K_d = 2ω [1/s] (ÿ = μ
+# critically damped at ω, the rule of the arm's; the base of the io_residual mode);
 # robust IO-QP bounds from biped5_robust_bounds() (true mass scale in [1, 3], rounded up).
 # tests/baselines/test_biped_defaults.py recomputes every number here.
 BIPED5_OMEGA = 100.0
@@ -78,7 +80,9 @@ def _pd_gains(d: list[float], omega: float = BIPED5_OMEGA) -> dict:
     return {"Kp": [omega**2 * v for v in d], "Kd": [2.0 * omega * v for v in d], "k0": omega / 4.0}
 
 
+BIPED5_IO_LINEARIZATION = {"Kp": BIPED5_OMEGA**2, "Kd": 2.0 * BIPED5_OMEGA}
 BIPED5: dict[str, dict] = {
+    "io_linearization": dict(BIPED5_IO_LINEARIZATION),
     "io_qp": {"eps": 1.0 / BIPED5_OMEGA, "delta_weight": 1000.0},
     "robust_io_qp": {"eps": 1.0 / BIPED5_OMEGA, "delta_weight": 1000.0, **ROBUST_BOUNDS_BIPED5},
     "mb_pdqp": {**_pd_gains(BIPED5_D_Y), "delta_weight": 1000.0},
@@ -98,6 +102,7 @@ ROBUST_BOUNDS_BIPED5_WALK = {
     "delta2_bar": ROBUST_BOUNDS_BIPED5["delta2_bar"],
 }
 BIPED5_WALK: dict[str, dict] = {
+    "io_linearization": dict(BIPED5_IO_LINEARIZATION),
     "io_qp": BIPED5["io_qp"],
     "robust_io_qp": {"eps": 1.0 / BIPED5_OMEGA, "delta_weight": 1000.0, **ROBUST_BOUNDS_BIPED5_WALK},
     "mb_pdqp": {**_pd_gains(BIPED5_WALK_D_Y), "delta_weight": 1000.0},

@@ -200,6 +200,7 @@ _CLASSES = {
     "io_linearization": {
         "cartpole": "pdqp_gym.baselines.io_linearization:IOLinearization",
         "panda": "pdqp_gym.baselines.io_linearization:IOLinearization",
+        "biped5": "pdqp_gym.baselines.io_linearization:IOLinearization",
     },
     "io_qp": {
         "cartpole": "pdqp_gym.baselines.io_qp:IOQP",

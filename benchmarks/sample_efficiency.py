@@ -21,9 +21,10 @@ results was looked at:
   PPO with the documented defaults, 100 000 env steps, one env, ``pdqp_gym/Biped5StepResidual-v1`` (the
   honest ``Biped5Step-v2`` under a residual view, mass scale ~ U(1, 3)), learning-curve points every
   20 000 env steps; modes ``reference`` (the residual on mf_pdqp's u_ref, round two's shipped agent),
-  ``raw`` (plain PPO on the torques, the residual view's reward and physical checks unchanged) and ``clf``
-  (Choi et al.'s corrections of the CLF row of the biped's model-based PD-QP, on its output-space input),
-  training seeds 1, 2, 0.
+  ``raw`` (plain PPO on the torques, the residual view's reward and physical checks unchanged), ``clf``
+  (Choi et al.'s corrections of the CLF row of the biped's model-based PD-QP, on its output-space input)
+  and ``io_residual`` (Castañeda et al.'s additive correction on IO linearisation (37) with the biped's
+  documented gains K_p = ω², K_d = 2ω, ω = 100 rad/s), training seeds 1, 2, 0.
 
 ``--max-minutes`` is a safety cap only (the study's ``max_minutes``); a run stopped by it is partial, and
 ``train --max-minutes M`` with a larger M resumes it.
@@ -145,7 +146,7 @@ STUDIES = {
     ),
     "biped": Study(
         name="biped", env_id="pdqp_gym/Biped5StepResidual-v1", algo="ppo",
-        modes={m: ["--mode", m] for m in ("reference", "raw", "clf")}, seeds=(1, 2, 0),
+        modes={m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")}, seeds=(1, 2, 0),
         eval_every=20_000, checkpoints=(20_000, 60_000), max_minutes=40.0,
         lines=("mf_pdqp", "mb_pdqp", "io_qp"), round_two={},
         title="Biped, one honest step (Biped5StepResidual-v1), PPO, mass scale ~ U(1, 3)", contact=True,

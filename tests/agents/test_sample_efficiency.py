@@ -241,8 +241,8 @@ def test_bad_study_arguments(capsys):
         se.main(["evaluate", "--study", "arm"])
     assert "invalid choice: 'arm'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        se.main(["train", "--study", "biped", "--modes", "io_residual"])  # no IO linearisation for the biped
-    assert "--modes must be among reference, raw, clf" in capsys.readouterr().err
+        se.main(["train", "--study", "biped", "--modes", "raw_clfreward"])
+    assert "--modes must be among reference, raw, clf, io_residual" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         se.main(["train", "--seeds", "1,two"])
     assert "--seeds must be comma-separated integers" in capsys.readouterr().err

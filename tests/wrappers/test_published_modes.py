@@ -157,9 +157,39 @@ def test_io_residual_adds_the_correction_to_u_io_then_clips_and_charges_the_exce
     assert env.limit_cost == 1.0 and make(mode="torque").limit_cost == 0.0
 
 
-def test_io_residual_needs_io_linearisation_for_the_robot():
+def test_io_residual_needs_io_linearisation_for_the_robot(monkeypatch):
+    from pdqp_gym.baselines import registry
+
+    without_biped = {r: e for r, e in registry._ENTRIES["io_linearization"].items() if r != "biped5"}
+    monkeypatch.setitem(registry._ENTRIES, "io_linearization", without_biped)
     with pytest.raises(ValueError, match="io_linearization"):
         gym.make(BIPED, mode="io_residual")
+
+
+def test_zero_action_on_the_honest_biped_is_io_linearisation_alone(make):
+    """``Biped5StepResidual-v1`` in io_residual mode with a = 0: the state at every agent step and the
+    episode's end equal IO linearisation (37) alone on ``Biped5Step-v2`` in the harness's loop, to 1e-12."""
+    env = make("pdqp_gym/Biped5StepResidual-v1", mode="io_residual", mass_scale=3.0)
+    env.reset(seed=2)
+    qs, info = [], {}
+    for _ in range(200):
+        _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+        qs.append(info["q"].copy())
+        if terminated or truncated:
+            break
+    base = gym.make("pdqp_gym/Biped5Step-v2", mass_scale=3.0)
+    ctrl = baselines.make("io_linearization", base)
+    _, plain = base.reset(seed=2)
+    plain_qs = []
+    for k in range(1, 4001):
+        _, _, terminated, truncated, plain = base.step(ctrl(plain["t"], plain["q"], plain["qd"]))
+        if k % 20 == 0 or terminated or truncated:
+            plain_qs.append(plain["q"].copy())
+        if terminated or truncated:
+            break
+    base.close()
+    assert len(qs) > 10 and info["termination_reason"] == plain["termination_reason"]
+    np.testing.assert_allclose(np.array(qs), np.array(plain_qs), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("mode", ["raw", "reference", "clf"])
