@@ -229,9 +229,10 @@ def training_failures(runs_dir: Path) -> str:
     return "\n".join(lines)
 
 
-def curve_lines(env_id: str = ENV_ID, names=tuple(CURVE_LINES)) -> dict[str, float]:
-    """Each controller of ``names`` (keys of :data:`CURVE_LINES`): its mean RMSE on the learning-curve seeds,
-    its residual view of ``env_id`` with zero action."""
+def curve_line_rows(env_id: str = ENV_ID, names=tuple(CURVE_LINES)) -> dict[str, dict]:
+    """Each controller of ``names`` (keys of :data:`CURVE_LINES`) on the learning-curve seeds, its residual
+    view of ``env_id`` with zero action: its mean RMSE, its limit joint-steps and failed episodes (Σ over
+    the seeds), the learning curve's columns."""
     import gymnasium as gym
 
     from pdqp_gym.agents.callbacks import rollout
@@ -247,10 +248,18 @@ def curve_lines(env_id: str = ENV_ID, names=tuple(CURVE_LINES)) -> dict[str, flo
                 return np.zeros(_env.action_space.shape, dtype=np.float32), None
 
         try:
-            out[name] = float(np.mean([rollout(Zero(), env, s)["rmse"] for s in ra.CURVE_SEEDS]))
+            runs = [rollout(Zero(), env, s) for s in ra.CURVE_SEEDS]
         finally:
             env.close()
+        out[name] = {"rmse_mean": float(np.mean([r["rmse"] for r in runs])),
+                     "limit_hit_steps": int(sum(r["limit_hit_steps"] for r in runs)),
+                     "failures": int(sum(r["failed"] for r in runs))}  # fmt: skip
     return out
+
+
+def curve_lines(env_id: str = ENV_ID, names=tuple(CURVE_LINES)) -> dict[str, float]:
+    """Each controller's mean RMSE on the learning-curve seeds (:func:`curve_line_rows`)."""
+    return {name: row["rmse_mean"] for name, row in curve_line_rows(env_id, names).items()}
 
 
 def plot_learning_curves(runs_dir: Path) -> None:

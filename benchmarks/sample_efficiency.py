@@ -119,6 +119,9 @@ class Study:
     title: str
     contact: bool = False
     """Whether the robot has contacts whose violations the tables and the figure count."""
+    rmse_unit: str = "m, rad"
+    legend: str = ""
+    """What the modes are, in the figure's spare panel (the biped's)."""
 
     @property
     def prefix(self) -> str:
@@ -148,8 +151,17 @@ STUDIES = {
         name="biped", env_id="pdqp_gym/Biped5StepResidual-v1", algo="ppo",
         modes={m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")}, seeds=(1, 2, 0),
         eval_every=20_000, checkpoints=(20_000, 60_000), max_minutes=40.0,
-        lines=("mf_pdqp", "mb_pdqp", "io_qp"), round_two={},
+        lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Biped, one honest step (Biped5StepResidual-v1), PPO, mass scale ~ U(1, 3)", contact=True,
+        rmse_unit="rad",
+        legend="Biped5StepResidual-v1: the honest Biped5Step-v2\n"
+        "(a step counts only if the pin pushed inside\nthe friction cone and the swing foot landed),\n"
+        "PPO, 100 352 env steps, 3 training seeds.\n\n"
+        "reference: residual on mf_pdqp's u_ref\nraw: plain PPO on the 4 torques\n"
+        "clf: corrections of mb_pdqp's CLF row\n   (Choi et al., RSS 2020)\n"
+        "io_residual: correction on IO linearisation\n   (Castañeda et al., L4DC 2020)\n\n"
+        "held-out: seeds 9000-9003, mass ~ U(1, 3);\nfailure: no honest step completed.\n"
+        "Lines: the controllers alone (zero action).",
     ),
 }  # fmt: skip
 
@@ -338,7 +350,9 @@ def run_totals(mode: str, seed: int, out: Path) -> dict:
         "delta_max": _nanmax([r["delta_max"] for r in rows]) if mode in QP_MODES else math.nan,
         "final_timesteps": curve[-1]["timesteps"], "final_rmse": curve[-1]["rmse_mean"],
         "final_limit_hit_steps": curve[-1]["limit_hit_steps"], "final_failures": curve[-1]["failures"],
-        "wall_s": sum(a["wall_s"] for a in attempts), "load": " / ".join(a["load_before"] for a in attempts),
+        # a run trained outside ``train`` has no attempts: its curve's wall-clock, its load not recorded
+        "wall_s": sum(a["wall_s"] for a in attempts) if attempts else curve[-1]["wall_s"],
+        "load": " / ".join(a["load_before"] for a in attempts) if attempts else "not recorded",
     }  # fmt: skip
 
 
@@ -347,11 +361,12 @@ def _nanmax(values) -> float:
     return float(np.nanmax(arr)) if np.isfinite(arr).any() else math.nan
 
 
-def lines(study: Study = CARTPOLE) -> dict[str, float]:
-    """The study's controllers alone on the learning-curve seeds (published_modes.curve_lines)."""
+def lines(study: Study = CARTPOLE) -> dict[str, dict]:
+    """The study's controllers alone on the learning-curve seeds: RMSE, limit joint-steps and failed
+    episodes (published_modes.curve_line_rows)."""
     import published_modes as pm
 
-    return pm.curve_lines(study.env_id, study.lines)
+    return pm.curve_line_rows(study.env_id, study.lines)
 
 
 def mean_ci(values) -> tuple[float, float, int]:
@@ -388,9 +403,7 @@ def evaluate(runs: Path, seeds=CARTPOLE.seeds, round_two: Path | None = None,
         raise StudyError(f"no finished run under {runs}; run `train` first")
     _write_csv(FIGURES / f"{prefix}_curves.csv", curves)
     _write_csv(FIGURES / f"{prefix}_training_safety.csv", totals)
-    _write_csv(
-        FIGURES / f"{prefix}_lines.csv", [{"controller": k, "rmse_mean": v} for k, v in lines(study).items()]
-    )
+    _write_csv(FIGURES / f"{prefix}_lines.csv", [{"controller": k, **v} for k, v in lines(study).items()])
     grid_curves = _training_grid(totals)
     _write_csv(FIGURES / f"{prefix}_training_cumulative.csv", grid_curves)
     text = summary(curves, totals, study)
@@ -399,7 +412,9 @@ def evaluate(runs: Path, seeds=CARTPOLE.seeds, round_two: Path | None = None,
 
 
 def _training_grid(totals: list[dict]) -> list[dict]:
-    grid = np.arange(0, STEPS + 1, 2_000)
+    """Every run's cumulative training counts every 2 000 env steps and at its last learning-curve point."""
+    final = max(t["final_timesteps"] for t in totals)
+    grid = np.unique(np.r_[np.arange(0, STEPS + 1, 2_000), final])
     out = []
     for t in totals:
         rows = read_safety(Path(t["folder"]) / "training_safety.csv")
@@ -519,7 +534,8 @@ def _group(rows: list[dict], mode: str, key: str) -> tuple[np.ndarray, np.ndarra
     return np.array(xs), np.array([[table[(s, x)] for x in xs] for s in full])
 
 
-def figure(study: Study = CARTPOLE) -> None:
+def figure(study: Study = CARTPOLE) -> list[str]:
+    """Draw ``docs/figures/<prefix>.png`` from the CSVs ``evaluate`` wrote; returns the panels' titles."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -536,11 +552,11 @@ def figure(study: Study = CARTPOLE) -> None:
     top, bottom = list(axes[0]), list(axes[1])
     failure = "no honest step completed" if study.contact else "fell/diverged"
     panels = [  # (axis, rows, column, title, y label)
-        (top[0], curves, "rmse_mean", "held-out RMSE", "held-out RMSE, seeds 9000–9003 [m, rad]"),
+        (top[0], curves, "rmse_mean", "held-out RMSE", f"held-out RMSE, seeds 9000–9003 [{study.rmse_unit}]"),
         (top[1], curves, "limit_hit_steps", "held-out limit hits",
          "held-out limit joint-steps (Σ over the 4 episodes)"),
-        (top[2], curves, "failures", "held-out failures", f"held-out episodes failed ({failure}, of 4)"),
-        (bottom[0], grid, "falls", "training failures", f"training episodes failed ({failure}), cumulative"),
+        (top[2], curves, "failures", f"held-out failures ({failure})", "held-out episodes failed (of 4)"),
+        (bottom[0], grid, "falls", f"training failures ({failure})", "training episodes failed, cumulative"),
         (bottom[1], grid, "torque_limit_joint_steps", "training torque-limit hits",
          "training torque-limit joint-steps, cumulative"),
         *([(bottom[2], grid, "contact_violations", "training contact violations",
@@ -555,8 +571,13 @@ def figure(study: Study = CARTPOLE) -> None:
             if len(ys):
                 high = 100.0 if ax is clf_ax else math.inf
                 _band(ax, x, ys, mode, colors[mode], log=ax is rmse_ax, high=high)
-    for row, ls in zip(lines_, ("--", "-.", ":")):
-        rmse_ax.axhline(float(row["rmse_mean"]), color="k", ls=ls, lw=1, label=f"{row['controller']} alone")
+    styles = ("--", "-.", ":", (0, (5, 1)))
+    if len(lines_) > len(styles):
+        raise StudyError(f"{len(lines_)} controller lines; the figure has {len(styles)} line styles")
+    for row, ls in zip(lines_, styles):  # the controllers alone, on every held-out panel
+        for ax, _, key, _, _ in panels[:3]:
+            if row.get(key) not in (None, ""):
+                ax.axhline(float(row[key]), color="k", ls=ls, lw=1, label=f"{row['controller']} alone")
     rmse_ax.set_yscale("log")
     for ax, _, key, title, ylabel in panels:
         ax.set_title(title, fontsize=10)
@@ -568,8 +589,9 @@ def figure(study: Study = CARTPOLE) -> None:
         if ax is not rmse_ax and ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
     rmse_ax.legend(fontsize=7, ncol=2)
-    for ax in top[3:]:
+    for ax in top[3:]:  # the biped's fourth column: what the modes are
         ax.axis("off")
+        ax.text(0.0, 1.0, study.legend, va="top", ha="left", fontsize=8.5, wrap=True, transform=ax.transAxes)
     fig.suptitle(f"{study.title}: mean over n training seeds, band = 95 % t-interval over seeds (clipped at "
                  "0, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
     fig.tight_layout()
@@ -577,13 +599,14 @@ def figure(study: Study = CARTPOLE) -> None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     print(f"wrote {path}")
+    return [title for _, _, _, title, _ in panels]
 
 
-HELDOUT_CONTROLLERS = ("mf_pdqp", "mb_pdqp")
+HELDOUT_CONTROLLERS = ("mf_pdqp", "mb_pdqp", "io_linearization")
 """The controllers the biped's final models are compared with on the held-out splits."""
 
 
-def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE) -> None:
+def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None) -> None:
     """The biped's final models and :data:`HELDOUT_CONTROLLERS` on biped_agents.py's test and outside
     splits, in the harness's loop (module docstring): ``..._heldout.csv`` (an episode per row) and
     ``..._heldout.md`` (per mode, mean ± 95 % t-interval over the training seeds)."""
@@ -597,7 +620,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE) -> None:
         raise StudyError(f"heldout is the biped's (--study biped), not {study.name}'s")
     env = gym.make(ba.BASE_ENVS["step"])
     ctrls = {(name, -1): baselines.make(name, env) for name in HELDOUT_CONTROLLERS}
-    for mode in study.modes:
+    for mode in modes or study.modes:
         for seed in sorted(seeds):
             out = run_dir(runs, mode, seed)
             if state(out) != "done":
@@ -635,9 +658,10 @@ def heldout_summary(rows: list[dict]) -> str:
             seeds = sorted({int(r["training_seed"]) for r in mine})
             per = [[r for r in mine if int(r["training_seed"]) == s] for s in seeds]
 
-            def cell(fn, digits=1, per=per, seeds=seeds):
-                if seeds == [-1]:  # a controller: one number
-                    return f"{fn(per[0]):.{digits}f}"
+            def cell(fn, digits=1, one=0, per=per, seeds=seeds):
+                """mean ± t over the training seeds (``digits``); a controller: one number (``one``)."""
+                if seeds == [-1]:
+                    return f"{fn(per[0]):.{one}f}"
                 return _cell([fn(group) for group in per], digits)
 
             head.append(
@@ -646,7 +670,7 @@ def heldout_summary(rows: list[dict]) -> str:
                 f"{cell(lambda g: sum(r['independent_check'] == 'passed' for r in g))} | "
                 f"{cell(lambda g: sum(int(r['contact_violations']) for r in g))} | "
                 f"{cell(lambda g: sum(int(r['limit_hits']) for r in g), 0)} | "
-                f"{cell(lambda g: float(np.mean([float(r['rmse']) for r in g])), 4)} |"
+                f"{cell(lambda g: float(np.mean([float(r['rmse']) for r in g])), 4, 4)} |"
             )
     return "\n".join(head)
 
@@ -655,7 +679,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("command", choices=("train", "evaluate", "figure", "heldout"))
     parser.add_argument("--study", default="cartpole", choices=tuple(STUDIES), help="the protocol")
-    parser.add_argument("--runs", default=None, help="run folders (default runs/sample_efficiency[_S])")
+    parser.add_argument("--runs", default=None,
+                        help="run folders (default runs/sample_efficiency, _sac, _biped)")  # fmt: skip
     parser.add_argument("--seeds", default=None, help="training seeds, in queue order (default: the study's)")
     parser.add_argument("--modes", default=None, help="a subset of the study's modes")
     parser.add_argument("--parallel", type=int, default=2, help="training processes at a time")
@@ -678,13 +703,15 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [m for m in modes if m not in study.modes]
     if unknown or args.parallel < 1:
         parser.error(f"--modes must be among {', '.join(study.modes)} and --parallel >= 1")
+    if args.round_two and not study.round_two:
+        parser.error(f"--round-two: the {study.name} study has no earlier runs to reuse")
     try:
         if args.command == "train":
             train(runs, seeds, modes, args.parallel, args.steps, args.max_minutes, study)
         elif args.command == "evaluate":
             evaluate(runs, seeds, Path(args.round_two) if args.round_two else None, study)
         elif args.command == "heldout":
-            heldout(runs, seeds, study)
+            heldout(runs, seeds, study, modes)
         else:
             figure(study)
     except StudyError as exc:

@@ -92,7 +92,8 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     """Two seeds of two modes with known curves and training episodes: the table's mean ± 95 % t-interval
     and the totals are the hand-computed ones; the figure is written."""
     monkeypatch.setattr(se, "FIGURES", tmp_path / "figures")
-    monkeypatch.setattr(se, "lines", lambda study: {"mf_pdqp": 0.2, "mb_pdqp": 0.1, "io_qp": 0.15})
+    lines = {"mf_pdqp": {"rmse_mean": 0.2}, "mb_pdqp": {"rmse_mean": 0.1}}
+    monkeypatch.setattr(se, "lines", lambda study: lines)
     (tmp_path / "figures").mkdir()
     final = {("raw", 1): 0.010, ("raw", 2): 0.014, ("reference", 1): 0.020, ("reference", 2): 0.020}
     for (mode, seed), rmse in final.items():
@@ -114,7 +115,8 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     assert f"| 4 ± 0 | 4.0 ± 0.0 | 4.0 ± 0.0 | 240 ± {hits_half:.0f} | — | — |" in text
     assert "| reference | 2 | 0.1000 ± 0.0000 | 0.1000 ± 0.0000 | 0.0200 ± 0.0000 |" in text
     assert "| 0.0 ± 0.0 | 0.0 ± 0.0 | 0 ± 0 | 20.0 ± 0.0 | 0.5 |" in text  # 100 of 500 agent steps
-    se.figure()
+    titles = se.figure()
+    assert len(titles) == 6 and not any("contact" in t for t in titles)  # the cart-pole has no contacts
     assert (tmp_path / "figures" / f"{se.CARTPOLE.prefix}.png").stat().st_size > 10_000
 
 
@@ -164,7 +166,9 @@ def test_the_biped_study_counts_contact_violations(tmp_path, monkeypatch):
     snaps to its 20 000-step grid, and its figure has the contact panel; the cart-pole study has none."""
     study = se.STUDIES["biped"]
     monkeypatch.setattr(se, "FIGURES", tmp_path / "figures")
-    monkeypatch.setattr(se, "lines", lambda study: {"mf_pdqp": 0.13, "mb_pdqp": 0.02, "io_qp": 0.03})
+    lines = {"mf_pdqp": {"rmse_mean": 0.13, "limit_hit_steps": 600, "failures": 4},
+             "mb_pdqp": {"rmse_mean": 0.02, "limit_hit_steps": 200, "failures": 3}}  # fmt: skip
+    monkeypatch.setattr(se, "lines", lambda study: lines)
     (tmp_path / "figures").mkdir()
     _fabricate_biped(tmp_path / "runs")
     se.evaluate(tmp_path / "runs", seeds=(1, 2), study=study)
@@ -186,7 +190,8 @@ def test_the_biped_study_counts_contact_violations(tmp_path, monkeypatch):
     curves = list(csv.DictReader((tmp_path / "figures" / "sample_efficiency_biped_curves.csv").open()))
     assert sorted({int(r["timesteps"]) for r in se._snap(curves, study.eval_every)}) == [
         0, 20_000, 40_000, 60_000, 80_000, 100_352]  # fmt: skip
-    se.figure(study)
+    titles = se.figure(study)
+    assert "training contact violations" in titles and len(titles) == 7
     assert (tmp_path / "figures" / "sample_efficiency_biped.png").stat().st_size > 10_000
 
 
@@ -207,6 +212,7 @@ def test_snap_keeps_an_exact_final_point():
     assert [r["timesteps"] for r in se._snap(rows)] == [0, 50_000, 90_000, 100_000]
     rows += [{"mode": "clf", "seed": 0, "timesteps": t} for t in (0, 86_000, 100_287)]  # a resumed PPO run
     assert [r["timesteps"] for r in se._snap(rows) if r["mode"] == "clf"] == [0, 100_287]
+    assert [r["timesteps"] for r in se._snap(rows) if r["mode"] == "raw"][-1] == 100_287  # one final point
 
 
 def test_heldout_summary_by_training_seed():
@@ -228,7 +234,7 @@ def test_heldout_summary_by_training_seed():
     rows = [row("mf_pdqp", -1, 1, 10), row("mf_pdqp", -1, 0, 20)]
     rows += [row("reference", s, k, 5) for s, ks in ((0, (1, 1)), (1, (1, 0))) for k in ks]
     text = se.heldout_summary(rows)
-    assert "| mf_pdqp | — | test | 2 | 1.0 | 1.0 | 1.0 | 30 | 0.1000 |" in text
+    assert "| mf_pdqp | — | test | 2 | 1 | 1 | 1 | 30 | 0.1000 |" in text
     half = 12.706204736174707 * np.std([2, 1], ddof=1) / np.sqrt(2)
     assert (
         f"| reference | 2 | test | 2 | 1.5 ± {half:.1f} | 1.5 ± {half:.1f} | 0.5 ± {half:.1f} | 10 ± 0 |"

@@ -13,6 +13,7 @@ from pdqp_gym.baselines.defaults import (
     BIPED5_D_A,
     BIPED5_D_Y,
     BIPED5_OMEGA,
+    BIPED5_WALK,
     ROBUST_BOUNDS_BIPED5,
     biped5_robust_bounds,
 )
@@ -31,6 +32,8 @@ def test_gains_follow_the_apparent_inertia_rule():
             np.testing.assert_allclose(BIPED5[name][key], rule[key], rtol=1e-4)
         assert BIPED5[name]["k0"] == rule["k0"] == BIPED5_OMEGA / 4
     assert BIPED5["io_qp"]["eps"] == BIPED5["robust_io_qp"]["eps"] == pytest.approx(1.0 / BIPED5_OMEGA)
+    for gains in (BIPED5["io_linearization"], BIPED5_WALK["io_linearization"]):  # ÿ = μ damped at ω, ζ = 1
+        assert gains == {"Kp": BIPED5_OMEGA**2, "Kd": 2.0 * BIPED5_OMEGA}
 
 
 @pytest.mark.parametrize("kind", ["mb", "mf"])
@@ -59,7 +62,7 @@ def test_robust_bounds_cover_the_recomputed_model_error():
     np.testing.assert_allclose(ROBUST_BOUNDS_BIPED5["delta2_bar"], d2, atol=1e-3)  # (1/s − 1) I at s = 3
 
 
-@pytest.mark.parametrize("name", ["io_qp", "robust_io_qp", "mb_pdqp", "mf_pdqp"])
+@pytest.mark.parametrize("name", ["io_linearization", "io_qp", "robust_io_qp", "mb_pdqp", "mf_pdqp"])
 def test_make_builds_every_controller_for_the_biped(name, make_env):
     env = make_env("pdqp_gym/Biped5Step-v1", mass_scale=3.0)
     ctrl = make(name, env)

@@ -169,17 +169,17 @@ def test_io_residual_needs_io_linearisation_for_the_robot(monkeypatch):
 def test_zero_action_on_the_honest_biped_is_io_linearisation_alone(make):
     """``Biped5StepResidual-v1`` in io_residual mode with a = 0: the state at every agent step and the
     episode's end equal IO linearisation (37) alone on ``Biped5Step-v2`` in the harness's loop, to 1e-12."""
-    env = make("pdqp_gym/Biped5StepResidual-v1", mode="io_residual", mass_scale=3.0)
-    env.reset(seed=2)
+    env = make("pdqp_gym/Biped5StepResidual-v1", mode="io_residual", mass_scale=1.5)
+    env.reset(seed=4)  # IO linearisation completes this step (424 physics steps)
     qs, info = [], {}
     for _ in range(200):
         _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
         qs.append(info["q"].copy())
         if terminated or truncated:
             break
-    base = gym.make("pdqp_gym/Biped5Step-v2", mass_scale=3.0)
+    base = gym.make("pdqp_gym/Biped5Step-v2", mass_scale=1.5)
     ctrl = baselines.make("io_linearization", base)
-    _, plain = base.reset(seed=2)
+    _, plain = base.reset(seed=4)
     plain_qs = []
     for k in range(1, 4001):
         _, _, terminated, truncated, plain = base.step(ctrl(plain["t"], plain["q"], plain["qd"]))
@@ -188,7 +188,7 @@ def test_zero_action_on_the_honest_biped_is_io_linearisation_alone(make):
         if terminated or truncated:
             break
     base.close()
-    assert len(qs) > 10 and info["termination_reason"] == plain["termination_reason"]
+    assert len(qs) == 22 and info["termination_reason"] == plain["termination_reason"] == "step_complete"
     np.testing.assert_allclose(np.array(qs), np.array(plain_qs), rtol=0, atol=1e-12)
 
 
