@@ -120,6 +120,8 @@ class Study:
     contact: bool = False
     """Whether the robot has contacts whose violations the tables and the figure count."""
     rmse_unit: str = "m, rad"
+    heldout_controllers: tuple = ("mf_pdqp", "mb_pdqp", "io_qp")
+    """The controllers the final models are compared with on the held-out splits (``heldout``)."""
     legend: str = ""
     """What the modes are, in the figure's spare panel (the biped's)."""
 
@@ -153,7 +155,7 @@ STUDIES = {
         eval_every=20_000, checkpoints=(20_000, 60_000), max_minutes=40.0,
         lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Biped, one honest step (Biped5StepResidual-v1), PPO, mass scale ~ U(1, 3)", contact=True,
-        rmse_unit="rad",
+        rmse_unit="rad", heldout_controllers=("mf_pdqp", "mb_pdqp", "io_linearization"),
         legend="Biped5StepResidual-v1: the honest Biped5Step-v2\n"
         "(a step counts only if the pin pushed inside\nthe friction cone and the swing foot landed),\n"
         "PPO, 100 352 env steps, 3 training seeds.\n\n"
@@ -602,24 +604,65 @@ def figure(study: Study = CARTPOLE) -> list[str]:
     return [title for _, _, _, title, _ in panels]
 
 
-HELDOUT_CONTROLLERS = ("mf_pdqp", "mb_pdqp", "io_linearization")
-"""The controllers the biped's final models are compared with on the held-out splits."""
+def _sum(key):
+    return lambda g: sum(int(r[key]) for r in g)
+
+
+def _mean_rmse(g) -> float:
+    return float(np.mean([float(r["rmse"]) for r in g]))
+
+
+BIPED_COLUMNS = [  # (header, per-seed statistic of a group of episodes, digits over seeds, digits alone)
+    ("steps completed", _sum("steps"), 1, 0),
+    (
+        "of them passing the independent check",
+        lambda g: sum(r["independent_check"] == "passed" for r in g),
+        1,
+        0,
+    ),
+    ("contact violations (episodes)", _sum("contact_violations"), 1, 0),
+    ("limit joint-steps", _sum("limit_hits"), 0, 0),
+    ("episode output RMSE", _mean_rmse, 4, 4),
+]
+CARTPOLE_COLUMNS = [
+    ("tracking RMSE (mean over episodes)", _mean_rmse, 4, 4),
+    ("episodes with a lower RMSE than mf_pdqp", _sum("better_than_mf"), 1, 0),
+    ("worst paired change vs mf_pdqp [%]", lambda g: 100 * max(float(r["change_vs_mf"]) for r in g), 1, 1),
+    ("limit joint-steps", _sum("limit_hits"), 0, 0),
+    ("failed episodes", lambda g: sum(str(r["success"]) != "True" for r in g), 1, 0),
+]
 
 
 def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None) -> None:
-    """The biped's final models and :data:`HELDOUT_CONTROLLERS` on biped_agents.py's test and outside
-    splits, in the harness's loop (module docstring): ``..._heldout.csv`` (an episode per row) and
+    """Every final model of the study and the study's :attr:`Study.heldout_controllers` on the held-out
+    splits, in the harness's loop: the biped's of ``benchmarks/biped_agents.py``, the cart-pole's of
+    ``benchmarks/published_modes.py`` (test seeds 10000–10029 at mass ``default_rng(s).uniform(1, 3)``;
+    outside × 0.5, 3.5, 5 on seeds 10000–10004). Writes ``..._heldout.csv`` (an episode per row) and
     ``..._heldout.md`` (per mode, mean ± 95 % t-interval over the training seeds)."""
-    import biped_agents as ba
     import gymnasium as gym
 
     from pdqp_gym import baselines
     from pdqp_gym.agents import make_controller
 
-    if not study.contact:
-        raise StudyError(f"heldout is the biped's (--study biped), not {study.name}'s")
-    env = gym.make(ba.BASE_ENVS["step"])
-    ctrls = {(name, -1): baselines.make(name, env) for name in HELDOUT_CONTROLLERS}
+    if study.contact:
+        import biped_agents as ba
+
+        base_id, cases = ba.BASE_ENVS["step"], ba.cases()
+
+        def run(ctrl, mass, seed):
+            return ba.episode(ctrl, "step", mass, seed)
+    else:
+        import published_modes as pm
+
+        base_id = pm.BASE_ID
+        cases = [("test", float(np.random.default_rng(s).uniform(1.0, 3.0)), s) for s in ra.TEST_SEEDS]
+        cases += [("outside", m, s) for m in pm.OUTSIDE["mass_scales"] for s in pm.OUTSIDE["seeds"]]
+
+        def run(ctrl, mass, seed):
+            return ra.episode(ctrl, base_id, mass, seed)
+
+    env = gym.make(base_id)
+    ctrls = {(name, -1): baselines.make(name, env) for name in study.heldout_controllers}
     for mode in modes or study.modes:
         for seed in sorted(seeds):
             out = run_dir(runs, mode, seed)
@@ -628,28 +671,42 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
                 continue
             ctrls[(mode, seed)] = make_controller(f"residual_ppo:{out / 'model.zip'}", env)
     env.close()
-    cases = ba.cases()
     rows = []
     for i, ((name, seed), ctrl) in enumerate(ctrls.items()):
         start = time.perf_counter()
         for split, mass, case_seed in cases:
             rows.append({"controller": name, "training_seed": seed, "split": split, "mass_scale": mass,
-                         "seed": case_seed, **ba.episode(ctrl, "step", mass, case_seed)})  # fmt: skip
+                         "seed": case_seed, **run(ctrl, mass, case_seed)})  # fmt: skip
         print(f"[{i + 1}/{len(ctrls)}] {name} seed {seed}: {len(cases)} episodes in "
               f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
+    if not study.contact:
+        paired(rows)
     _write_csv(FIGURES / f"{study.prefix}_heldout.csv", rows)
-    text = heldout_summary(rows)
+    text = heldout_summary(rows, BIPED_COLUMNS if study.contact else CARTPOLE_COLUMNS)
     (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
     print(text)
 
 
-def heldout_summary(rows: list[dict]) -> str:
-    """Markdown: per controller (a learned mode over its training seeds) and split, the completed honest
-    steps, those passing the independent contact check, the contact violations (episodes ending in
-    ``liftoff`` or ``slip``), the limit joint-steps and the episode output RMSE."""
-    head = ["| controller | training seeds | split | episodes | steps completed | of them passing the "
-            "independent check | contact violations (episodes) | limit joint-steps | episode output RMSE |",
-            "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+def paired(rows: list[dict]) -> None:
+    """Add to each episode its change of RMSE against mf_pdqp's on the same case (``change_vs_mf``) and
+    whether it is lower (``better_than_mf``); mf_pdqp must be among the rows."""
+    base = {
+        (r["split"], r["mass_scale"], r["seed"]): float(r["rmse"])
+        for r in rows
+        if r["controller"] == "mf_pdqp"
+    }
+    for r in rows:
+        ref = base[(r["split"], r["mass_scale"], r["seed"])]
+        r["change_vs_mf"] = float(r["rmse"]) / ref - 1.0
+        r["better_than_mf"] = int(float(r["rmse"]) < ref)
+
+
+def heldout_summary(rows: list[dict], columns=BIPED_COLUMNS) -> str:
+    """Markdown: per controller and split, each of ``columns`` (header, statistic of one training seed's
+    episodes, digits): a learned mode as mean ± 95 % t-interval over its training seeds, a controller
+    (training seed −1) as its one number."""
+    head = ["| controller | training seeds | split | episodes | " + " | ".join(c[0] for c in columns) + " |",
+            "|" + "---|" * (4 + len(columns))]  # fmt: skip
     for name in dict.fromkeys(r["controller"] for r in rows):
         for split in ("test", "outside"):
             mine = [r for r in rows if r["controller"] == name and r["split"] == split]
@@ -657,21 +714,10 @@ def heldout_summary(rows: list[dict]) -> str:
                 continue
             seeds = sorted({int(r["training_seed"]) for r in mine})
             per = [[r for r in mine if int(r["training_seed"]) == s] for s in seeds]
-
-            def cell(fn, digits=1, one=0, per=per, seeds=seeds):
-                """mean ± t over the training seeds (``digits``); a controller: one number (``one``)."""
-                if seeds == [-1]:
-                    return f"{fn(per[0]):.{one}f}"
-                return _cell([fn(group) for group in per], digits)
-
-            head.append(
-                f"| {name} | {'—' if seeds == [-1] else len(seeds)} | {split} | {len(per[0])} | "
-                f"{cell(lambda g: sum(int(r['steps']) for r in g))} | "
-                f"{cell(lambda g: sum(r['independent_check'] == 'passed' for r in g))} | "
-                f"{cell(lambda g: sum(int(r['contact_violations']) for r in g))} | "
-                f"{cell(lambda g: sum(int(r['limit_hits']) for r in g), 0)} | "
-                f"{cell(lambda g: float(np.mean([float(r['rmse']) for r in g])), 4, 4)} |"
-            )
+            cells = [f"{fn(per[0]):.{one}f}" if seeds == [-1] else _cell([fn(g) for g in per], digits)
+                     for _, fn, digits, one in columns]  # fmt: skip
+            head.append(f"| {name} | {'—' if seeds == [-1] else len(seeds)} | {split} | {len(per[0])} | "
+                        + " | ".join(cells) + " |")  # fmt: skip
     return "\n".join(head)
 
 

@@ -252,5 +252,31 @@ def test_bad_study_arguments(capsys):
     with pytest.raises(SystemExit):
         se.main(["train", "--seeds", "1,two"])
     assert "--seeds must be comma-separated integers" in capsys.readouterr().err
-    assert se.main(["heldout", "--study", "cartpole", "--runs", "/nonexistent"]) == 2
-    assert "heldout is the biped's" in capsys.readouterr().err
+
+
+def test_the_cartpole_heldout_pairs_each_episode_with_mf_pdqp():
+    """The cart-pole's held-out table: per training seed the mean RMSE, the episodes below mf_pdqp's on the
+    same case and the worst paired change, then mean ± t over seeds."""
+
+    def row(name, seed, case, rmse):
+        return {
+            "controller": name,
+            "training_seed": seed,
+            "split": "test",
+            "mass_scale": 2.0,
+            "seed": case,
+            "rmse": rmse,
+            "limit_hits": 0,
+            "success": True,
+        }
+
+    rows = [row("mf_pdqp", -1, 10000, 0.2), row("mf_pdqp", -1, 10001, 0.1)]
+    rows += [row("clf", 0, 10000, 0.02), row("clf", 0, 10001, 0.12)]  # −90 %, +20 %
+    rows += [row("clf", 1, 10000, 0.02), row("clf", 1, 10001, 0.05)]  # −90 %, −50 %
+    se.paired(rows)
+    assert [r["better_than_mf"] for r in rows[2:]] == [1, 0, 1, 1]
+    text = se.heldout_summary(rows, se.CARTPOLE_COLUMNS)
+    assert "| mf_pdqp | — | test | 2 | 0.1500 | 0 | 0.0 | 0 | 0 |" in text
+    t = 12.706204736174707  # t(0.975, 1)
+    rmse, worst = t * np.std([0.07, 0.035], ddof=1) / np.sqrt(2), t * np.std([20, -50], ddof=1) / np.sqrt(2)
+    assert f"| clf | 2 | test | 2 | 0.0525 ± {rmse:.4f} | 1.5 ± 6.4 | -15.0 ± {worst:.1f} | 0 ± 0 |" in text
