@@ -10,8 +10,9 @@ writes ``model.policy.json`` and ``model.policy.npz`` beside each file. Exportin
 The export reads the deterministic forward pass off SB3's policy classes (``ActorCriticPolicy``
 for PPO, ``SACPolicy`` and ``TD3Policy``) and refuses anything it cannot reproduce exactly
 (another features extractor, a layer it does not know, a non-Box space). It then checks itself:
-the portable policy must equal ``model.predict(obs, deterministic=True)`` to 1e-5 on 1,000
-observations (zeros, the space's scale, wide random ones), else nothing is written.
+the portable policy must equal ``model.predict(obs, deterministic=True)`` on 1,000 observations
+(zeros, the space's scale, wide random ones) to 1e-5 plus ten times the float32 rounding of that action
+(:func:`float32_spread`: SB3 computes in float32, the portable policy in float64), else nothing is written.
 """
 
 from __future__ import annotations
@@ -26,7 +27,10 @@ import numpy as np
 from pdqp_gym.agents import metadata, portable
 
 SELF_CHECK_ATOL = 1e-5
-"""Tolerance of the export's self-check against SB3 (float32 rounding is ~1e-7)."""
+"""Tolerance of the export's self-check against SB3, on top of float32 rounding (:data:`SPREAD_FACTOR`)."""
+SPREAD_FACTOR = 10.0
+"""The self-check allows SB3's float32 pass this many times :func:`float32_spread` (twice the largest
+ratio measured)."""
 
 
 class ExportError(ValueError):
@@ -164,9 +168,36 @@ def policy_spec(model: Any, vec_normalize: Any = None) -> tuple[dict[str, Any], 
     return spec, arrays
 
 
+def float32_spread(policy: portable.PortablePolicy, obs: np.ndarray) -> np.ndarray:
+    """How far float32 rounding moves each action: the portable forward pass (float64) against the same
+    pass run in float32, per observation row and action entry.
+
+    SB3's torch forward pass is a float32 pass that sums in another order, so it differs from the exact
+    one by about as much: on trained SAC and PPO policies of this project the ratio was at most 5.4, on
+    wide observations (N(0, 3) times the space's bound) where the pre-activations are large. A wrong weight,
+    layer or activation moves the action by orders of magnitude more.
+    """
+    x = policy.normalize(np.asarray(obs, dtype=np.float32)).astype(np.float32)
+    h = x
+    for kind, (a, b) in policy._layers:
+        if kind == "linear":
+            h = (h @ a.astype(np.float32) + b.astype(np.float32)).astype(np.float32)
+        else:
+            h = a(h, **b).astype(np.float32)
+    if policy._tanh:
+        h = np.tanh(h).astype(np.float32)
+    if policy._unscale:
+        h = policy.low + (0.5 * (h + 1.0) * (policy.high - policy.low))
+    else:
+        h = np.clip(h, policy.low, policy.high)
+    exact, _ = policy.predict(obs)
+    return np.abs(h.astype(np.float64) - exact)
+
+
 def self_check(model: Any, policy: portable.PortablePolicy, vec_normalize: Any = None, n: int = 1000,
                seed: int = 0) -> float:  # fmt: skip
-    """Largest |portable − SB3| over ``n`` observations; ``ExportError`` above :data:`SELF_CHECK_ATOL`."""
+    """Largest |portable − SB3| over ``n`` observations; ``ExportError`` where it exceeds
+    :data:`SELF_CHECK_ATOL` plus :data:`SPREAD_FACTOR` times float32 rounding (:func:`float32_spread`)."""
     space = model.observation_space
     rng = np.random.default_rng(seed)
     scale = np.where(np.isfinite(space.high), np.abs(space.high), 1.0)
@@ -176,11 +207,14 @@ def self_check(model: Any, policy: portable.PortablePolicy, vec_normalize: Any =
     model_in = vec_normalize.normalize_obs(obs) if policy._norm is not None else obs
     expected, _ = model.predict(model_in, deterministic=True)
     got, _ = policy.predict(obs)
-    err = float(np.max(np.abs(got.astype(np.float64) - expected)))
-    if not err <= SELF_CHECK_ATOL:
-        raise ExportError(
-            f"the portable policy differs from SB3's predict by {err:.3g} (> {SELF_CHECK_ATOL})"
-        )
+    diff = np.abs(got.astype(np.float64) - expected)
+    err = float(np.max(diff))
+    allowed = SELF_CHECK_ATOL + SPREAD_FACTOR * float32_spread(policy, obs)
+    if not np.all(diff <= allowed):
+        i = np.unravel_index(np.argmax(diff - allowed), diff.shape)
+        raise ExportError(f"the portable policy differs from SB3's predict by {diff[i]:.3g} "
+                          f"(> {allowed[i]:.3g}: {SELF_CHECK_ATOL} plus {SPREAD_FACTOR:g}× its float32 "
+                          "rounding)")  # fmt: skip
     return err
 
 

@@ -138,6 +138,13 @@ class PortablePolicy:
         widths = [int(w.shape[1]) for kind, (w, *_) in self._layers if kind == "linear"]
         return f"PortablePolicy({self.algo}, {self.obs_dim} -> {' -> '.join(map(str, widths))})"
 
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        """``VecNormalize.normalize_obs`` of a batch (float32); ``x`` itself without normalisation."""
+        if self._norm is None:
+            return x
+        mean, var, eps, clip = self._norm
+        return np.clip((x - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
+
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, None]:  # fmt: skip
         """The action (float32) of ``observation`` (shape (obs_dim,) or a batch (B, obs_dim)).
@@ -156,10 +163,7 @@ class PortablePolicy:
                 f"observation of shape {obs.shape}; this policy takes ({self.obs_dim},) "
                 f"or (batch, {self.obs_dim})"
             )
-        x = obs.reshape(-1, self.obs_dim)
-        if self._norm is not None:  # VecNormalize.normalize_obs
-            mean, var, eps, clip = self._norm
-            x = np.clip((x - mean) / np.sqrt(var + eps), -clip, clip).astype(np.float32)
+        x = self.normalize(obs.reshape(-1, self.obs_dim))
         h = x.astype(np.float32).astype(np.float64)  # preprocess_obs: obs.float()
         for kind, (a, b) in self._layers:
             h = h @ a + b if kind == "linear" else a(h, **b)

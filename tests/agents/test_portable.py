@@ -285,6 +285,33 @@ def test_ppo_sac_td3_forward_passes(kind, tmp_path):
     assert (spec["squash"], spec["action"]["postprocess"]) == want
 
 
+def test_the_self_check_allows_float32_rounding_and_refuses_a_wrong_weight():
+    """Large weights (×10 of _perturb's) make SB3's float32 pass differ from the exact one by more than
+    1e-5 on wide observations, as a trained SAC actor's did (3.0e-5 at 40 000 steps): the self-check
+    passes it, since the difference is float32 rounding (float32_spread); a weight off by 1e-3 fails."""
+    import torch
+
+    from pdqp_gym.agents.export import SELF_CHECK_ATOL, float32_spread, self_check
+
+    model = _model("sac")
+    gen = torch.Generator().manual_seed(5)
+    with torch.no_grad():
+        for p in model.policy.actor.parameters():
+            p.copy_(torch.randn(p.shape, generator=gen) * 3.0)
+    spec, arrays = policy_spec(model)
+    policy = portable.PortablePolicy(spec, arrays)
+    err = self_check(model, policy)
+    assert SELF_CHECK_ATOL < err < 1e-3  # beyond the old fixed 1e-5, and still rounding-sized
+    obs = np.random.default_rng(0).uniform(-1, 1, (200, 4)).astype(np.float32)
+    assert float32_spread(policy, obs).max() > 1e-6
+    key = spec["layers"][0]["weight"]
+    bumped = np.array(arrays[key], copy=True)
+    bumped.flat[0] += 1e-3
+    wrong = {**arrays, key: bumped}
+    with pytest.raises(ExportError, match="differs from SB3's predict by .* float32 rounding"):
+        self_check(model, portable.PortablePolicy(spec, wrong))
+
+
 def test_vecnormalize_statistics_are_part_of_the_policy(tmp_path):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
