@@ -633,7 +633,8 @@ CARTPOLE_COLUMNS = [
 ]
 
 
-def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None) -> None:
+def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None,
+            round_two: Path | None = None) -> None:  # fmt: skip
     """Every final model of the study and the study's :attr:`Study.heldout_controllers` on the held-out
     splits, in the harness's loop: the biped's of ``benchmarks/biped_agents.py``, the cart-pole's of
     ``benchmarks/published_modes.py`` (test seeds 10000–10029 at mass ``default_rng(s).uniform(1, 3)``;
@@ -665,8 +666,8 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     ctrls = {(name, -1): baselines.make(name, env) for name in study.heldout_controllers}
     for mode in modes or study.modes:
         for seed in sorted(seeds):
-            out = run_dir(runs, mode, seed)
-            if state(out) != "done":
+            out = source(runs, mode, seed, round_two, study)
+            if out is None:
                 print(f"{mode} seed {seed}: not trained to {STEPS} env steps; left out")
                 continue
             ctrls[(mode, seed)] = make_controller(f"residual_ppo:{out / 'model.zip'}", env)
@@ -757,7 +758,7 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "evaluate":
             evaluate(runs, seeds, Path(args.round_two) if args.round_two else None, study)
         elif args.command == "heldout":
-            heldout(runs, seeds, study, modes)
+            heldout(runs, seeds, study, modes, Path(args.round_two) if args.round_two else None)
         else:
             figure(study)
     except StudyError as exc:
