@@ -11,8 +11,9 @@ The export reads the deterministic forward pass off SB3's policy classes (``Acto
 for PPO, ``SACPolicy`` and ``TD3Policy``) and refuses anything it cannot reproduce exactly
 (another features extractor, a layer it does not know, a non-Box space). It then checks itself:
 the portable policy must equal ``model.predict(obs, deterministic=True)`` on 1,000 observations
-(zeros, the space's scale, wide random ones) to 1e-5 plus ten times the float32 rounding of that action
-(:func:`float32_spread`: SB3 computes in float32, the portable policy in float64), else nothing is written.
+(zeros, the space's scale, wide random ones) to 1e-5 plus ten times the float32 rounding of each action
+entry (:func:`float32_spread`, its largest over the observations: SB3 computes in float32, the portable
+policy in float64), else nothing is written.
 """
 
 from __future__ import annotations
@@ -197,7 +198,8 @@ def float32_spread(policy: portable.PortablePolicy, obs: np.ndarray) -> np.ndarr
 def self_check(model: Any, policy: portable.PortablePolicy, vec_normalize: Any = None, n: int = 1000,
                seed: int = 0) -> float:  # fmt: skip
     """Largest |portable − SB3| over ``n`` observations; ``ExportError`` where it exceeds
-    :data:`SELF_CHECK_ATOL` plus :data:`SPREAD_FACTOR` times float32 rounding (:func:`float32_spread`)."""
+    :data:`SELF_CHECK_ATOL` plus :data:`SPREAD_FACTOR` times the float32 rounding of that action entry
+    (:func:`float32_spread`, its largest over the observations)."""
     space = model.observation_space
     rng = np.random.default_rng(seed)
     scale = np.where(np.isfinite(space.high), np.abs(space.high), 1.0)
@@ -209,7 +211,10 @@ def self_check(model: Any, policy: portable.PortablePolicy, vec_normalize: Any =
     got, _ = policy.predict(obs)
     diff = np.abs(got.astype(np.float64) - expected)
     err = float(np.max(diff))
-    allowed = SELF_CHECK_ATOL + SPREAD_FACTOR * float32_spread(policy, obs)
+    # one float32 pass's rounding of one entry is a single draw (it can be ~0 where torch's is not): the
+    # allowance uses each action entry's largest spread over the batch
+    spread = float32_spread(policy, obs).max(axis=0, keepdims=True)
+    allowed = np.broadcast_to(SELF_CHECK_ATOL + SPREAD_FACTOR * spread, diff.shape)
     if not np.all(diff <= allowed):
         i = np.unravel_index(np.argmax(diff - allowed), diff.shape)
         raise ExportError(f"the portable policy differs from SB3's predict by {diff[i]:.3g} "
