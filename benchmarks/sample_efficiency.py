@@ -670,7 +670,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
             if out is None:
                 print(f"{mode} seed {seed}: not trained to {STEPS} env steps; left out")
                 continue
-            ctrls[(mode, seed)] = make_controller(f"residual_ppo:{out / 'model.zip'}", env)
+            ctrls[(mode, seed)] = make_controller(f"residual_{study.algo}:{out / 'model.zip'}", env)
     env.close()
     rows = []
     for i, ((name, seed), ctrl) in enumerate(ctrls.items()):
