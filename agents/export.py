@@ -178,21 +178,8 @@ def float32_spread(policy: portable.PortablePolicy, obs: np.ndarray) -> np.ndarr
     wide observations (N(0, 3) times the space's bound) where the pre-activations are large. A wrong weight,
     layer or activation moves the action by orders of magnitude more.
     """
-    x = policy.normalize(np.asarray(obs, dtype=np.float32)).astype(np.float32)
-    h = x
-    for kind, (a, b) in policy._layers:
-        if kind == "linear":
-            h = (h @ a.astype(np.float32) + b.astype(np.float32)).astype(np.float32)
-        else:
-            h = a(h, **b).astype(np.float32)
-    if policy._tanh:
-        h = np.tanh(h).astype(np.float32)
-    if policy._unscale:
-        h = policy.low + (0.5 * (h + 1.0) * (policy.high - policy.low))
-    else:
-        h = np.clip(h, policy.low, policy.high)
-    exact, _ = policy.predict(obs)
-    return np.abs(h.astype(np.float64) - exact)
+    x = np.asarray(obs, dtype=np.float32)
+    return np.abs(policy.forward(x, np.float32).astype(np.float64) - policy.forward(x))
 
 
 def self_check(model: Any, policy: portable.PortablePolicy, vec_normalize: Any = None, n: int = 1000,

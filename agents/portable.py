@@ -163,18 +163,25 @@ class PortablePolicy:
                 f"observation of shape {obs.shape}; this policy takes ({self.obs_dim},) "
                 f"or (batch, {self.obs_dim})"
             )
-        x = self.normalize(obs.reshape(-1, self.obs_dim))
-        h = x.astype(np.float32).astype(np.float64)  # preprocess_obs: obs.float()
+        action = self.forward(obs.reshape(-1, self.obs_dim))
+        return (action if batched else action[0]), None
+
+    def forward(self, x: np.ndarray, dtype: Any = np.float64) -> np.ndarray:
+        """The actions (float32) of a batch ``x``, the layers computed in ``dtype``: float64 is the format's
+        forward pass (:meth:`predict`); float32 shows how far float32 rounding moves it
+        (``pdqp_gym.agents.export.float32_spread``)."""
+        h = self.normalize(x).astype(np.float32).astype(dtype)  # preprocess_obs: obs.float()
         for kind, (a, b) in self._layers:
-            h = h @ a + b if kind == "linear" else a(h, **b)
+            if kind == "linear":
+                h = np.asarray(h @ np.asarray(a, dtype) + np.asarray(b, dtype), dtype)
+            else:
+                h = np.asarray(a(h, **b), dtype)
         if self._tanh:
             h = np.tanh(h)
         action = h.astype(np.float32)
         if self._unscale:  # BasePolicy.unscale_action, float32 as in SB3
-            action = self.low + (0.5 * (action + 1.0) * (self.high - self.low))
-        else:
-            action = np.clip(action, self.low, self.high)
-        return (action if batched else action[0]), None
+            return self.low + (0.5 * (action + 1.0) * (self.high - self.low))
+        return np.clip(action, self.low, self.high)
 
 
 # ---------------------------------------------------------------------------- reading
