@@ -36,7 +36,7 @@ from pdqp_gym.baselines.joint_limits import JointLimitBarrier
 from pdqp_gym.qp import QPError, solve
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from qp_solvers import closed_loop_rate, record_states, solver_case, stats, time_calls  # noqa: E402  (what every controller benchmark shares)
+from qp_solvers import closed_loop_rate, record_states, solution_vector, solver_case, stats, time_calls  # noqa: E402  (what every controller benchmark shares)
 
 ENV = "pdqp_gym/ArmTrack-v0"
 CONTROLLERS = ("mf_pdqp", "mb_pdqp", "io_qp", "robust_io_qp")
@@ -51,10 +51,6 @@ def trajectory(name: str, mass_scale: float = 2.0, horizon: float = 3.0):
 
 def dense_args(problem):
     return solver_case(problem)[1]
-
-
-def solution_vector(problem) -> np.ndarray:
-    return solver_case(problem)[2]()
 
 
 def try_solve(problem):

@@ -53,6 +53,12 @@ def record_states(env, ctrl, options=None, steps: int | None = None) -> list:
     return states
 
 
+def solution_vector(qp) -> np.ndarray:
+    """The project's solution of ``qp`` as one vector (x, δ), the layout of qpsolvers' variable."""
+    x, _, delta, _, _ = solve(qp)
+    return np.r_[np.asarray(x, dtype=float), delta]
+
+
 def solver_case(qp) -> tuple:
     """One QP as the benchmarks time it: ``(the project's solver on it, qpsolvers' dense arguments
     (P, q, G, h), its solution as a vector (x, δ))``; the two functions take no argument."""
@@ -60,15 +66,7 @@ def solver_case(qp) -> tuple:
     up, lo = np.isfinite(dense.upper), np.isfinite(dense.lower)
     G = np.vstack([dense.A[up], -dense.A[lo]])
     h = np.concatenate([dense.upper[up], -dense.lower[lo]])
-
-    def exact():
-        return solve(qp)
-
-    def vector():
-        x, _, delta, _, _ = solve(qp)
-        return np.r_[np.asarray(x, dtype=float), delta]
-
-    return exact, (dense.H, dense.f, G, h), vector
+    return (lambda: solve(qp)), (dense.H, dense.f, G, h), (lambda: solution_vector(qp))
 
 
 def trajectory(steps: int = 10_000) -> list[tuple[float, np.ndarray, np.ndarray]]:

@@ -389,10 +389,12 @@ def source(runs: Path, mode: str, seed: int, round_two: Path | None, study: Stud
 
 
 def evaluate(runs: Path, seeds=CARTPOLE.seeds, round_two: Path | None = None,
-             study: Study = CARTPOLE) -> None:  # fmt: skip
+             study: Study = CARTPOLE, modes=None) -> None:  # fmt: skip
+    """The study's tables from its finished runs: of every mode, or of ``modes`` only (then the
+    tables list those modes alone)."""
     curves, totals = [], []
     prefix = study.prefix
-    for mode in study.modes:
+    for mode in [m for m in study.modes if modes is None or m in modes]:
         for seed in sorted(seeds):
             out = source(runs, mode, seed, round_two, study)
             if out is None:
@@ -756,7 +758,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             train(runs, seeds, modes, args.parallel, args.steps, args.max_minutes, study)
         elif args.command == "evaluate":
-            evaluate(runs, seeds, Path(args.round_two) if args.round_two else None, study)
+            evaluate(runs, seeds, Path(args.round_two) if args.round_two else None, study, modes)
         elif args.command == "heldout":
             heldout(runs, seeds, study, modes, Path(args.round_two) if args.round_two else None)
         else:

@@ -118,6 +118,10 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     titles = se.figure()
     assert len(titles) == 6 and not any("contact" in t for t in titles)  # the cart-pole has no contacts
     assert (tmp_path / "figures" / f"{se.CARTPOLE.prefix}.png").stat().st_size > 10_000
+    se.evaluate(tmp_path / "runs", seeds=(1, 2), modes=("reference",))  # --modes: those modes' rows only
+    text = (tmp_path / "figures" / f"{se.CARTPOLE.prefix}_summary.md").read_text()
+    assert "| reference | 2 | 0.1000 ± 0.0000 | 0.1000 ± 0.0000 | 0.0200 ± 0.0000 |" in text
+    assert "| raw | 2 |" not in text
 
 
 def test_a_run_another_train_process_runs_is_left_to_it(tmp_path):
