@@ -163,7 +163,10 @@ def run_training(name: str, cmd: list[str], out: Path, log_path: Path) -> dict:
 
 # ---------------------------------------------------------------------- evaluate
 def episode(ctrl, env_id: str, mass_scale: float, seed: int, payload_mass: float | None = None) -> dict:
-    """The harness's loop: ctrl at every physics step; its metrics (pdqp_gym.evaluation.metrics)."""
+    """The harness's loop: ctrl at every physics step; its metrics (pdqp_gym.evaluation.metrics).
+    ``success``: the episode ended for the task's reason (the horizon, or the biped's completed step);
+    ``env_success``: the env's own :meth:`is_success`, which adds the final tracking tolerance where the
+    task has one (the arm's 0.3 rad, the cart-pole's regulation tolerance)."""
     import gymnasium as gym
 
     kwargs = {} if payload_mass is None else {"payload_mass": payload_mass}
@@ -189,13 +192,15 @@ def episode(ctrl, env_id: str, mass_scale: float, seed: int, payload_mass: float
             if terminated or truncated:
                 break
         reason = info["termination_reason"]
+        env_success = bool(env.unwrapped.is_success(info))
     finally:
         env.close()
     success = reason == ("step_complete" if env_id.startswith("pdqp_gym/Biped") else "time_limit")
     deltas = np.array(deltas)
     qp = np.isfinite(deltas)
     return {"rmse": math.sqrt(sq / n) if n else math.nan, "limit_hits": hits, "limit_hit_steps": limit_steps,
-            "termination_reason": reason, "success": success, "t_final": info["t"],
+            "termination_reason": reason, "success": success, "env_success": env_success,
+            "t_final": info["t"],
             "delta_max": float(deltas[qp].max()) if qp.any() else math.nan,
             "delta_mean": float(deltas[qp].mean()) if qp.any() else math.nan,
             "delta_steps": int((deltas[qp] > 1e-8).sum()),  # the harness's DELTA_TOL

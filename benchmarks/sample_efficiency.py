@@ -1,5 +1,5 @@
-"""Sample efficiency over training seeds, and safety during training: the cart-pole (PPO and SAC) and the
-biped's honest step (PPO).
+"""Sample efficiency over training seeds, and safety during training: the cart-pole (PPO and SAC), the
+biped's honest step (PPO) and the 7-DOF arm (PPO).
 
     python benchmarks/sample_efficiency.py train [--study S]     # the study's pdqp-train runs, 2 at a time
     python benchmarks/sample_efficiency.py evaluate [--study S]  # curves, training-safety totals, tables
@@ -25,6 +25,14 @@ results was looked at:
   (Choi et al.'s corrections of the CLF row of the biped's model-based PD-QP, on its output-space input)
   and ``io_residual`` (Castañeda et al.'s additive correction on IO linearisation (37) with the biped's
   documented gains K_p = ω², K_d = 2ω, ω = 100 rad/s), training seeds 1, 2, 0.
+- ``arm``: the 7-DOF Panda, ``pdqp_gym/ArmTrackResidual-v0`` (``ArmTrack-v0``'s 10 s tracking task under a
+  residual view, payload ~ U(0, 3) kg at each reset, inertia nominal), PPO with the documented defaults,
+  100 000 env steps, one env, learning-curve points every 10 000 env steps, the biped's four modes
+  (``clf`` on the arm's model-based PD-QP, ``io_residual`` on its IO linearisation, ω = 50 rad/s:
+  ``docs/arm_results.md``), training seeds 1, 2, 0. A failed episode ended at a joint or velocity limit.
+  ``heldout`` runs the final models and mf_pdqp, mb_pdqp, io_qp and io_linearization on
+  ``benchmarks/residual_agents.py``'s arm split: test seeds 10000–10029 at payload
+  ``default_rng(s).uniform(0, 3)`` kg, outside 4 and 5 kg on seeds 10000–10004.
 
 ``--max-minutes`` is a safety cap only (the study's ``max_minutes``); a run stopped by it is partial, and
 ``train --max-minutes M`` with a larger M resumes it.
@@ -124,6 +132,10 @@ class Study:
     """The controllers the final models are compared with on the held-out splits (``heldout``)."""
     legend: str = ""
     """What the modes are, in the figure's spare panel (the biped's)."""
+    failure: str = "fell/diverged"
+    """What a failed episode is, in the figure's titles."""
+    split: str = "cartpole"
+    """The held-out split ``heldout`` runs: ``"cartpole"``, ``"biped"`` or ``"arm"`` (:func:`heldout`)."""
 
     @property
     def prefix(self) -> str:
@@ -163,7 +175,16 @@ STUDIES = {
         "clf: corrections of mb_pdqp's CLF row\n   (Choi et al., RSS 2020)\n"
         "io_residual: correction on IO linearisation\n   (Castañeda et al., L4DC 2020)\n\n"
         "held-out: seeds 9000-9003, mass ~ U(1, 3);\nfailure: no honest step completed.\n"
-        "Lines: the controllers alone (zero action).",
+        "Lines: the controllers alone (zero action).", failure="no honest step completed", split="biped",
+    ),
+    "arm": Study(
+        name="arm", env_id="pdqp_gym/ArmTrackResidual-v0", algo="ppo",
+        modes={m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")}, seeds=(1, 2, 0),
+        eval_every=10_000, checkpoints=(20_000, 50_000), max_minutes=40.0,
+        lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
+        title="Arm, 7-DOF Panda (ArmTrackResidual-v0), PPO, payload ~ U(0, 3) kg", rmse_unit="rad",
+        heldout_controllers=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"),
+        failure="ended at a joint or velocity limit", split="arm",
     ),
 }  # fmt: skip
 
@@ -554,7 +575,7 @@ def figure(study: Study = CARTPOLE) -> list[str]:
     cols = 3 + study.contact
     fig, axes = plt.subplots(2, cols, figsize=(5.3 * cols, 8.5))
     top, bottom = list(axes[0]), list(axes[1])
-    failure = "no honest step completed" if study.contact else "fell/diverged"
+    failure = study.failure
     panels = [  # (axis, rows, column, title, y label)
         (top[0], curves, "rmse_mean", "held-out RMSE", f"held-out RMSE, seeds 9000–9003 [{study.rmse_unit}]"),
         (top[1], curves, "limit_hit_steps", "held-out limit hits",
@@ -610,6 +631,10 @@ def _sum(key):
     return lambda g: sum(int(r[key]) for r in g)
 
 
+def _count_true(key):
+    return lambda g: sum(str(r[key]) == "True" for r in g)
+
+
 def _mean_rmse(g) -> float:
     return float(np.mean([float(r["rmse"]) for r in g]))
 
@@ -633,6 +658,16 @@ CARTPOLE_COLUMNS = [
     ("limit joint-steps", _sum("limit_hits"), 0, 0),
     ("failed episodes", lambda g: sum(str(r["success"]) != "True" for r in g), 1, 0),
 ]
+ARM_COLUMNS = [
+    ("episodes completed (10 s, no limit, final error ≤ 0.3 rad)", _count_true("env_success"), 1, 0),
+    ("mean time before the end [s]", lambda g: float(np.mean([float(r["t_final"]) for r in g])), 2, 2),
+    ("RMSE over the steps run (mean over episodes)", _mean_rmse, 4, 4),
+    ("episodes with a lower RMSE than mf_pdqp", _sum("better_than_mf"), 1, 0),
+    ("limit joint-steps", _sum("limit_hits"), 0, 0),
+]
+"""The arm's: its episodes end at a joint or velocity limit, so the RMSE of a short episode is of its
+first fraction of a second; how many episodes complete and for how long they run come first."""
+HELDOUT_COLUMNS = {"biped": BIPED_COLUMNS, "cartpole": CARTPOLE_COLUMNS, "arm": ARM_COLUMNS}
 
 
 def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None,
@@ -647,13 +682,22 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     from pdqp_gym import baselines
     from pdqp_gym.agents import make_controller
 
-    if study.contact:
+    key = "payload_mass" if study.split == "arm" else "mass_scale"
+    if study.split == "biped":
         import biped_agents as ba
 
         base_id, cases = ba.BASE_ENVS["step"], ba.cases()
 
         def run(ctrl, mass, seed):
             return ba.episode(ctrl, "step", mass, seed)
+    elif study.split == "arm":
+        base_id = ra.ENVS["panda"][1]
+        low, high = ra.HELD_OUT[key]
+        cases = [("test", float(np.random.default_rng(s).uniform(low, high)), s) for s in ra.TEST_SEEDS]
+        cases += [("outside", m, s) for m in ra.OUTSIDE[key] for s in ra.OUT_OF_RANGE["seeds"]]
+
+        def run(ctrl, payload, seed):
+            return ra.episode(ctrl, base_id, 1.0, seed, payload)
     else:
         import published_modes as pm
 
@@ -678,28 +722,24 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     for i, ((name, seed), ctrl) in enumerate(ctrls.items()):
         start = time.perf_counter()
         for split, mass, case_seed in cases:
-            rows.append({"controller": name, "training_seed": seed, "split": split, "mass_scale": mass,
+            rows.append({"controller": name, "training_seed": seed, "split": split, key: mass,
                          "seed": case_seed, **run(ctrl, mass, case_seed)})  # fmt: skip
         print(f"[{i + 1}/{len(ctrls)}] {name} seed {seed}: {len(cases)} episodes in "
               f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
-    if not study.contact:
-        paired(rows)
+    if study.split != "biped":
+        paired(rows, key)
     _write_csv(FIGURES / f"{study.prefix}_heldout.csv", rows)
-    text = heldout_summary(rows, BIPED_COLUMNS if study.contact else CARTPOLE_COLUMNS)
+    text = heldout_summary(rows, HELDOUT_COLUMNS[study.split])
     (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
     print(text)
 
 
-def paired(rows: list[dict]) -> None:
-    """Add to each episode its change of RMSE against mf_pdqp's on the same case (``change_vs_mf``) and
-    whether it is lower (``better_than_mf``); mf_pdqp must be among the rows."""
-    base = {
-        (r["split"], r["mass_scale"], r["seed"]): float(r["rmse"])
-        for r in rows
-        if r["controller"] == "mf_pdqp"
-    }
+def paired(rows: list[dict], key: str = "mass_scale") -> None:
+    """Add to each episode its change of RMSE against mf_pdqp's on the same case (split, ``key``, seed:
+    ``change_vs_mf``) and whether it is lower (``better_than_mf``); mf_pdqp must be among the rows."""
+    base = {(r["split"], r[key], r["seed"]): float(r["rmse"]) for r in rows if r["controller"] == "mf_pdqp"}
     for r in rows:
-        ref = base[(r["split"], r["mass_scale"], r["seed"])]
+        ref = base[(r["split"], r[key], r["seed"])]
         r["change_vs_mf"] = float(r["rmse"]) / ref - 1.0
         r["better_than_mf"] = int(float(r["rmse"]) < ref)
 

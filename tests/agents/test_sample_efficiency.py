@@ -208,6 +208,9 @@ def test_the_studies_commands(tmp_path):
     assert biped[biped.index("--env") + 1] == "pdqp_gym/Biped5StepResidual-v1"
     assert biped[biped.index("--eval-every") + 1] == "20000" and biped[biped.index("--mode") + 1] == "raw"
     assert biped[biped.index("--seed") + 1] == "2" and biped[biped.index("--algo") + 1] == "ppo"
+    arm = se.command(tmp_path, "io_residual", 1, study=se.STUDIES["arm"])
+    assert arm[arm.index("--env") + 1] == "pdqp_gym/ArmTrackResidual-v0" and "--eval-every" not in arm
+    assert arm[arm.index("--mode") + 1] == "io_residual" and arm[arm.index("--steps") + 1] == "100000"
 
 
 def test_snap_keeps_an_exact_final_point():
@@ -248,8 +251,8 @@ def test_heldout_summary_by_training_seed():
 
 def test_bad_study_arguments(capsys):
     with pytest.raises(SystemExit):
-        se.main(["evaluate", "--study", "arm"])
-    assert "invalid choice: 'arm'" in capsys.readouterr().err
+        se.main(["evaluate", "--study", "walk"])
+    assert "invalid choice: 'walk'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         se.main(["train", "--study", "biped", "--modes", "raw_clfreward"])
     assert "--modes must be among reference, raw, clf, io_residual" in capsys.readouterr().err
@@ -284,3 +287,25 @@ def test_the_cartpole_heldout_pairs_each_episode_with_mf_pdqp():
     t = 12.706204736174707  # t(0.975, 1)
     rmse, worst = t * np.std([0.07, 0.035], ddof=1) / np.sqrt(2), t * np.std([20, -50], ddof=1) / np.sqrt(2)
     assert f"| clf | 2 | test | 2 | 0.0525 ± {rmse:.4f} | 1.5 ± 6.4 | -15.0 ± {worst:.1f} | 0 ± 0 |" in text
+
+
+def test_the_arm_heldout_counts_completed_episodes_and_their_time():
+    """The arm's held-out table: episodes completed by the env's own rule (horizon and final tolerance),
+    the mean time before the end, RMSE, the paired count against mf_pdqp on the same payload and seed."""
+
+    def row(name, seed, case, rmse, t_final, ok):
+        return {"controller": name, "training_seed": seed, "split": "test", "payload_mass": 1.5,
+                "seed": case, "rmse": rmse, "t_final": t_final, "env_success": ok, "success": ok,
+                "limit_hits": 3}  # fmt: skip
+
+    rows = [row("mf_pdqp", -1, 10000, 0.07, 0.18, False), row("mf_pdqp", -1, 10001, 0.05, 10.0, True)]
+    rows += [row("reference", 0, 10000, 0.03, 10.0, True), row("reference", 0, 10001, 0.06, 4.0, False)]
+    rows += [row("reference", 1, 10000, 0.02, 10.0, True), row("reference", 1, 10001, 0.04, 10.0, True)]
+    se.paired(rows, "payload_mass")
+    text = se.heldout_summary(rows, se.ARM_COLUMNS)
+    assert "| mf_pdqp | — | test | 2 | 1 | 5.09 | 0.0600 | 0 | 6 |" in text
+    t = 12.706204736174707  # t(0.975, 1): seed 0 completes 1 in 7.00 s on average, seed 1 both in 10.00 s
+    ok, time_, rmse = (t * np.std(v, ddof=1) / np.sqrt(2) for v in ([1, 2], [7.0, 10.0], [0.045, 0.03]))
+    expected = f"| reference | 2 | test | 2 | 1.5 ± {ok:.1f} | 8.50 ± {time_:.2f} | 0.0375 ± {rmse:.4f} | "
+    assert expected in text
+    assert "| 1.5 ± 6.4 | 6 ± 0 |" in text  # seed 0 beats mf_pdqp once, seed 1 twice; 3 + 3 limit hits each
