@@ -165,8 +165,8 @@ def run_training(name: str, cmd: list[str], out: Path, log_path: Path) -> dict:
 def episode(ctrl, env_id: str, mass_scale: float, seed: int, payload_mass: float | None = None) -> dict:
     """The harness's loop: ctrl at every physics step; its metrics (pdqp_gym.evaluation.metrics).
     ``success``: the episode ended for the task's reason (the horizon, or the biped's completed step);
-    ``env_success``: the env's own :meth:`is_success`, which adds the final tracking tolerance where the
-    task has one (the arm's 0.3 rad, the cart-pole's regulation tolerance)."""
+    ``env_success``: the env's own :meth:`is_success`, which adds a final tracking tolerance where the
+    task has one (the arm's 0.3 rad; ``CartPole-v0``'s regulation tolerance)."""
     import gymnasium as gym
 
     kwargs = {} if payload_mass is None else {"payload_mass": payload_mass}

@@ -29,7 +29,9 @@ results was looked at:
   residual view, payload ~ U(0, 3) kg at each reset, inertia nominal), PPO with the documented defaults,
   100 000 env steps, one env, learning-curve points every 10 000 env steps, the biped's four modes
   (``clf`` on the arm's model-based PD-QP, ``io_residual`` on its IO linearisation, ω = 50 rad/s:
-  ``docs/arm_results.md``), training seeds 1, 2, 0. A failed episode ended at a joint or velocity limit.
+  ``docs/arm_results.md``; alone, mb_pdqp ends at a velocity limit within 0.2 s at every payload), training
+  seeds 1, 2, 0. A failed episode did not complete: it ended at a joint or velocity limit or with a
+  non-finite state, or it reached 10 s more than 0.3 rad off q_d.
   ``heldout`` runs the final models and mf_pdqp, mb_pdqp, io_qp and io_linearization on
   ``benchmarks/residual_agents.py``'s arm split: test seeds 10000–10029 at payload
   ``default_rng(s).uniform(0, 3)`` kg, outside 4 and 5 kg on seeds 10000–10004.
@@ -49,10 +51,9 @@ Measured per run, by ``pdqp-train`` itself:
 ``evaluate`` writes ``docs/figures/sample_efficiency_<S>_curves.csv`` (every run's curve),
 ``..._training_safety.csv`` (every run's totals), ``..._lines.csv`` (mf_pdqp, mb_pdqp and io_qp alone
 on the learning-curve seeds: their residual env with zero action) and ``..._summary.md``; ``figure``
-draws them. Bands are 95 % t-intervals over the training seeds (n in the legend). ``heldout`` (the biped)
-runs every final model and mf_pdqp, mb_pdqp in the harness's loop on ``benchmarks/biped_agents.py``'s
-test split (seeds 10000–10029, mass of seed s = ``default_rng(s).uniform(1, 3)``) and outside split
-(× 0.5, × 3.5 on seeds 10000–10004), into ``..._heldout.csv`` and ``..._heldout.md``.
+draws them. Bands are 95 % t-intervals over the training seeds (n in the legend). ``heldout`` runs every
+final model and the study's controllers in the harness's loop on the robot's held-out splits
+(:func:`heldout`), into ``..._heldout.csv`` and ``..._heldout.md``.
 
 Resuming: a run folder with a model whose curve reached the budget is done and skipped; one with a
 ``config.json`` and no finished curve is continued with ``pdqp-train --resume`` (from its newest
@@ -184,7 +185,7 @@ STUDIES = {
         lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Arm, 7-DOF Panda (ArmTrackResidual-v0), PPO, payload ~ U(0, 3) kg", rmse_unit="rad",
         heldout_controllers=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"),
-        failure="ended at a joint or velocity limit", split="arm",
+        failure="not completed: a limit, or > 0.3 rad off at 10 s", split="arm",
     ),
 }  # fmt: skip
 
@@ -631,12 +632,16 @@ def _sum(key):
     return lambda g: sum(int(r[key]) for r in g)
 
 
+def _true(value) -> bool:
+    return str(value) == "True"  # a bool, or its text in a CSV
+
+
 def _count_true(key):
-    return lambda g: sum(str(r[key]) == "True" for r in g)
+    return lambda g: sum(_true(r[key]) for r in g)
 
 
 def _mean_rmse(g) -> float:
-    return float(np.mean([float(r["rmse"]) for r in g]))
+    return float(np.mean([float(r["rmse"]) for r in g])) if g else math.nan
 
 
 BIPED_COLUMNS = [  # (header, per-seed statistic of a group of episodes, digits over seeds, digits alone)
@@ -661,22 +666,25 @@ CARTPOLE_COLUMNS = [
 ARM_COLUMNS = [
     ("episodes completed (10 s, no limit, final error ≤ 0.3 rad)", _count_true("env_success"), 1, 0),
     ("mean time before the end [s]", lambda g: float(np.mean([float(r["t_final"]) for r in g])), 2, 2),
-    ("RMSE over the steps run (mean over episodes)", _mean_rmse, 4, 4),
-    ("episodes with a lower RMSE than mf_pdqp", _sum("better_than_mf"), 1, 0),
+    ("RMSE of the completed episodes (mean)", lambda g: _mean_rmse([r for r in g if _true(r["env_success"])]),
+     4, 4),
     ("limit joint-steps", _sum("limit_hits"), 0, 0),
-]
-"""The arm's: its episodes end at a joint or velocity limit, so the RMSE of a short episode is of its
-first fraction of a second; how many episodes complete and for how long they run come first."""
+]  # fmt: skip
+"""The arm's: most of its failed episodes end within 0.2 s, so an RMSE over one is of a fraction of a second
+and is averaged over the completed episodes only (— where none completed)."""
 HELDOUT_COLUMNS = {"biped": BIPED_COLUMNS, "cartpole": CARTPOLE_COLUMNS, "arm": ARM_COLUMNS}
 
 
 def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None,
             round_two: Path | None = None) -> None:  # fmt: skip
     """Every final model of the study and the study's :attr:`Study.heldout_controllers` on the held-out
-    splits, in the harness's loop: the biped's of ``benchmarks/biped_agents.py``, the cart-pole's of
-    ``benchmarks/published_modes.py`` (test seeds 10000–10029 at mass ``default_rng(s).uniform(1, 3)``;
-    outside × 0.5, 3.5, 5 on seeds 10000–10004). Writes ``..._heldout.csv`` (an episode per row) and
-    ``..._heldout.md`` (per mode, mean ± 95 % t-interval over the training seeds)."""
+    splits, in the harness's loop: the biped's of ``benchmarks/biped_agents.py`` (test seeds 10000–10029 at
+    mass ``default_rng(s).uniform(1, 3)``; outside × 0.5, 3.5 on seeds 10000–10004), the cart-pole's of
+    ``benchmarks/published_modes.py`` (the same test split; outside × 0.5, 3.5, 5), the arm's of
+    ``benchmarks/residual_agents.py`` (test payload ``default_rng(s).uniform(0, 3)`` kg; outside 4 and 5 kg).
+    Writes ``..._heldout.csv`` (an episode per row) and ``..._heldout.md`` (per mode, mean ± 95 %
+    t-interval over the training seeds). The cart-pole's episodes are paired with mf_pdqp's on the same
+    case; the arm's are not, as most of mf_pdqp's end within 0.2 s there."""
     import gymnasium as gym
 
     from pdqp_gym import baselines
@@ -726,8 +734,8 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
                          "seed": case_seed, **run(ctrl, mass, case_seed)})  # fmt: skip
         print(f"[{i + 1}/{len(ctrls)}] {name} seed {seed}: {len(cases)} episodes in "
               f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
-    if study.split != "biped":
-        paired(rows, key)
+    if study.split == "cartpole":
+        paired(rows)
     _write_csv(FIGURES / f"{study.prefix}_heldout.csv", rows)
     text = heldout_summary(rows, HELDOUT_COLUMNS[study.split])
     (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
@@ -744,6 +752,10 @@ def paired(rows: list[dict], key: str = "mass_scale") -> None:
         r["better_than_mf"] = int(float(r["rmse"]) < ref)
 
 
+def _one(value: float, digits: int) -> str:
+    return f"{value:.{digits}f}" if math.isfinite(value) else "—"
+
+
 def heldout_summary(rows: list[dict], columns=BIPED_COLUMNS) -> str:
     """Markdown: per controller and split, each of ``columns`` (header, statistic of one training seed's
     episodes, digits): a learned mode as mean ± 95 % t-interval over its training seeds, a controller
@@ -757,7 +769,7 @@ def heldout_summary(rows: list[dict], columns=BIPED_COLUMNS) -> str:
                 continue
             seeds = sorted({int(r["training_seed"]) for r in mine})
             per = [[r for r in mine if int(r["training_seed"]) == s] for s in seeds]
-            cells = [f"{fn(per[0]):.{one}f}" if seeds == [-1] else _cell([fn(g) for g in per], digits)
+            cells = [_one(fn(per[0]), one) if seeds == [-1] else _cell([fn(g) for g in per], digits)
                      for _, fn, digits, one in columns]  # fmt: skip
             head.append(f"| {name} | {'—' if seeds == [-1] else len(seeds)} | {split} | {len(per[0])} | "
                         + " | ".join(cells) + " |")  # fmt: skip

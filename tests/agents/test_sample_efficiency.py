@@ -290,22 +290,24 @@ def test_the_cartpole_heldout_pairs_each_episode_with_mf_pdqp():
 
 
 def test_the_arm_heldout_counts_completed_episodes_and_their_time():
-    """The arm's held-out table: episodes completed by the env's own rule (horizon and final tolerance),
-    the mean time before the end, RMSE, the paired count against mf_pdqp on the same payload and seed."""
+    """The arm's held-out table: episodes completed by the env's own rule (horizon and final tolerance, not
+    the horizon alone), the mean time before the end, the RMSE of the completed episodes only (— where none
+    completed), the limit joint-steps."""
 
-    def row(name, seed, case, rmse, t_final, ok):
+    def row(name, seed, case, rmse, t_final, ok, horizon=None):
         return {"controller": name, "training_seed": seed, "split": "test", "payload_mass": 1.5,
-                "seed": case, "rmse": rmse, "t_final": t_final, "env_success": ok, "success": ok,
-                "limit_hits": 3}  # fmt: skip
+                "seed": case, "rmse": rmse, "t_final": t_final, "env_success": ok,
+                "success": ok if horizon is None else horizon, "limit_hits": 3}  # fmt: skip
 
-    rows = [row("mf_pdqp", -1, 10000, 0.07, 0.18, False), row("mf_pdqp", -1, 10001, 0.05, 10.0, True)]
-    rows += [row("reference", 0, 10000, 0.03, 10.0, True), row("reference", 0, 10001, 0.06, 4.0, False)]
-    rows += [row("reference", 1, 10000, 0.02, 10.0, True), row("reference", 1, 10001, 0.04, 10.0, True)]
-    se.paired(rows, "payload_mass")
+    rows = [row("mf_pdqp", -1, 10000, 0.01, 0.18, False), row("mf_pdqp", -1, 10001, 0.05, 10.0, True)]
+    rows += [row("mb_pdqp", -1, c, 0.002, 0.05, False) for c in (10000, 10001)]
+    # seed 0: one completed (RMSE 0.03), one at 10 s but 0.4 rad off (the horizon reached, not completed)
+    rows += [row("reference", 0, 10000, 0.03, 10.0, True), row("reference", 0, 10001, 0.2, 10.0, False, True)]
+    rows += [row("reference", 1, 10000, 0.02, 10.0, True), row("reference", 1, 10001, 0.04, 4.0, False)]
     text = se.heldout_summary(rows, se.ARM_COLUMNS)
-    assert "| mf_pdqp | — | test | 2 | 1 | 5.09 | 0.0600 | 0 | 6 |" in text
-    t = 12.706204736174707  # t(0.975, 1): seed 0 completes 1 in 7.00 s on average, seed 1 both in 10.00 s
-    ok, time_, rmse = (t * np.std(v, ddof=1) / np.sqrt(2) for v in ([1, 2], [7.0, 10.0], [0.045, 0.03]))
-    expected = f"| reference | 2 | test | 2 | 1.5 ± {ok:.1f} | 8.50 ± {time_:.2f} | 0.0375 ± {rmse:.4f} | "
+    assert "| mf_pdqp | — | test | 2 | 1 | 5.09 | 0.0500 | 6 |" in text  # the 0.18-s episode's 0.01 left out
+    assert "| mb_pdqp | — | test | 2 | 0 | 0.05 | — | 6 |" in text
+    t = 12.706204736174707  # t(0.975, 1); per seed: 1 and 1 completed, 10.0 and 7.0 s, RMSE 0.03 and 0.02
+    time_, rmse = (t * np.std(v, ddof=1) / np.sqrt(2) for v in ([10.0, 7.0], [0.03, 0.02]))
+    expected = f"| reference | 2 | test | 2 | 1.0 ± 0.0 | 8.50 ± {time_:.2f} | 0.0250 ± {rmse:.4f} | 6 ± 0 |"
     assert expected in text
-    assert "| 1.5 ± 6.4 | 6 ± 0 |" in text  # seed 0 beats mf_pdqp once, seed 1 twice; 3 + 3 limit hits each
