@@ -29,9 +29,9 @@ results was looked at:
   residual view, payload ~ U(0, 3) kg at each reset, inertia nominal), PPO with the documented defaults,
   100 000 env steps, one env, learning-curve points every 10 000 env steps, the biped's four modes
   (``clf`` on the arm's model-based PD-QP, ``io_residual`` on its IO linearisation, ω = 50 rad/s:
-  ``docs/arm_results.md``; alone, mb_pdqp ends at a velocity limit within 0.2 s at every payload), training
-  seeds 1, 2, 0. A failed episode did not complete: it ended at a joint or velocity limit or with a
-  non-finite state, or it reached 10 s more than 0.3 rad off q_d.
+  ``docs/arm_results.md``; alone, mb_pdqp ends at a velocity limit within 0.4 s on every held-out
+  payload), training seeds 1, 2, 0. A failed episode did not complete: it ended at a joint or velocity
+  limit or with a non-finite state, or it reached 10 s more than 0.3 rad off q_d.
   ``heldout`` runs the final models and mf_pdqp, mb_pdqp, io_qp and io_linearization on
   ``benchmarks/residual_agents.py``'s arm split: test seeds 10000–10029 at payload
   ``default_rng(s).uniform(0, 3)`` kg, outside 4 and 5 kg on seeds 10000–10004.
@@ -618,7 +618,7 @@ def figure(study: Study = CARTPOLE) -> list[str]:
     for ax in top[3:]:  # the biped's fourth column: what the modes are
         ax.axis("off")
         ax.text(0.0, 1.0, study.legend, va="top", ha="left", fontsize=8.5, wrap=True, transform=ax.transAxes)
-    fig.suptitle(f"{study.title}: mean over n training seeds, band = 95 % t-interval over seeds (clipped at "
+    fig.suptitle(f"{study.title}\nmean over n training seeds, band = 95 % t-interval over seeds (clipped at "
                  "0, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
     fig.tight_layout()
     path = FIGURES / f"{study.prefix}.png"
