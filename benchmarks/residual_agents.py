@@ -162,6 +162,13 @@ def run_training(name: str, cmd: list[str], out: Path, log_path: Path) -> dict:
 
 
 # ---------------------------------------------------------------------- evaluate
+def cases(axis: str) -> list[tuple[str, float, int]]:
+    """(split, value along ``axis`` (mass scale, or payload [kg]), seed) of the held-out protocol: test
+    seeds at ``default_rng(s).uniform(*HELD_OUT[axis])``, then :data:`OUTSIDE` on the out-of-range seeds."""
+    out = [("test", float(np.random.default_rng(s).uniform(*HELD_OUT[axis])), s) for s in TEST_SEEDS]
+    return out + [("outside", m, s) for m in OUTSIDE[axis] for s in OUT_OF_RANGE["seeds"]]
+
+
 def episode(ctrl, env_id: str, mass_scale: float, seed: int, payload_mass: float | None = None) -> dict:
     """The harness's loop: ctrl at every physics step; its metrics (pdqp_gym.evaluation.metrics).
     ``success``: the episode ended for the task's reason (the horizon, or the biped's completed step);
@@ -246,12 +253,10 @@ def evaluate(robot: str, runs_dir: Path, reuse: bool = False) -> None:
     ctrls = controllers(robot, runs_dir, env)
     env.close()
     axis = AXIS[robot]
-    cases = [("test", float(np.random.default_rng(s).uniform(*HELD_OUT[axis])), s) for s in TEST_SEEDS]
-    cases += [("outside", m, s) for m in OUTSIDE[axis] for s in OUT_OF_RANGE["seeds"]]
     rows = []
     start = time.perf_counter()
     for name, ctrl in ctrls.items():
-        for split, value, seed in cases:
+        for split, value, seed in cases(axis):
             mass, payload = (value, None) if axis == "mass_scale" else (1.0, value)
             rows.append({"controller": name, "split": split, "mass_scale": mass,
                          "payload_mass": payload or 0.0, "seed": seed,

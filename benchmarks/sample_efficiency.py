@@ -661,7 +661,7 @@ CARTPOLE_COLUMNS = [
     ("episodes with a lower RMSE than mf_pdqp", _sum("better_than_mf"), 1, 0),
     ("worst paired change vs mf_pdqp [%]", lambda g: 100 * max(float(r["change_vs_mf"]) for r in g), 1, 1),
     ("limit joint-steps", _sum("limit_hits"), 0, 0),
-    ("failed episodes", lambda g: sum(str(r["success"]) != "True" for r in g), 1, 0),
+    ("failed episodes", lambda g: sum(not _true(r["success"]) for r in g), 1, 0),
 ]
 ARM_COLUMNS = [
     ("episodes completed (10 s, no limit, final error ≤ 0.3 rad)", _count_true("env_success"), 1, 0),
@@ -690,7 +690,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     from pdqp_gym import baselines
     from pdqp_gym.agents import make_controller
 
-    key = "payload_mass" if study.split == "arm" else "mass_scale"
+    key = ra.AXIS["panda"] if study.split == "arm" else "mass_scale"
     if study.split == "biped":
         import biped_agents as ba
 
@@ -699,10 +699,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
         def run(ctrl, mass, seed):
             return ba.episode(ctrl, "step", mass, seed)
     elif study.split == "arm":
-        base_id = ra.ENVS["panda"][1]
-        low, high = ra.HELD_OUT[key]
-        cases = [("test", float(np.random.default_rng(s).uniform(low, high)), s) for s in ra.TEST_SEEDS]
-        cases += [("outside", m, s) for m in ra.OUTSIDE[key] for s in ra.OUT_OF_RANGE["seeds"]]
+        base_id, cases = ra.ENVS["panda"][1], ra.cases(key)
 
         def run(ctrl, payload, seed):
             return ra.episode(ctrl, base_id, 1.0, seed, payload)
@@ -742,12 +739,16 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     print(text)
 
 
-def paired(rows: list[dict], key: str = "mass_scale") -> None:
-    """Add to each episode its change of RMSE against mf_pdqp's on the same case (split, ``key``, seed:
-    ``change_vs_mf``) and whether it is lower (``better_than_mf``); mf_pdqp must be among the rows."""
-    base = {(r["split"], r[key], r["seed"]): float(r["rmse"]) for r in rows if r["controller"] == "mf_pdqp"}
+def paired(rows: list[dict]) -> None:
+    """Add to each episode its change of RMSE against mf_pdqp's on the same case (``change_vs_mf``) and
+    whether it is lower (``better_than_mf``); mf_pdqp must be among the rows."""
+    base = {
+        (r["split"], r["mass_scale"], r["seed"]): float(r["rmse"])
+        for r in rows
+        if r["controller"] == "mf_pdqp"
+    }
     for r in rows:
-        ref = base[(r["split"], r[key], r["seed"])]
+        ref = base[(r["split"], r["mass_scale"], r["seed"])]
         r["change_vs_mf"] = float(r["rmse"]) / ref - 1.0
         r["better_than_mf"] = int(float(r["rmse"]) < ref)
 
