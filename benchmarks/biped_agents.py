@@ -23,6 +23,13 @@ says how many steps it took).
   subproc``: one per core, so each PPO update sees 2 × 1024 agent steps) and as many env steps as fit in
   35 minutes (``--steps 600000 --max-minutes 35``: the cap, not the step count, is meant to stop it).
   It is a larger budget, not a tuned default; ``residual_ppo_walk`` stays the first run as it was.
+- ``residual_ppo_walk_long_seed1`` and ``residual_ppo_walk_long_seed2``: the walk over training seeds,
+  fixed before either was trained. ``residual_ppo_walk_long``'s command with ``--seed 1`` and ``--seed 2``
+  and ``--steps 552960``: the 270 PPO updates of 2 048 agent steps that seed 0 made before its 35-minute
+  cap stopped it 948 env steps into a 271st rollout, which it did not train on. Their budget is that step
+  count, not a time (``--max-minutes 150`` only guards against a hung run). The two train side by side.
+  Seed 0's model is not on disk any more; its episodes stay in the CSV (``evaluate`` keeps the rows of a
+  run whose model is absent), so the walk is reported over seeds 0, 1 and 2 (:func:`over_seeds`).
 
 ``evaluate`` runs, in the harness's loop (the controller at every physics step of the base env, the
 same loop as ``benchmarks/residual_agents.py``), ``mf_pdqp``, ``mb_pdqp`` and the runs on
@@ -75,6 +82,9 @@ RUNS = {
     "residual_ppo_step_v2": ("step", ["--env", "pdqp_gym/Biped5StepResidual-v1", "--steps", "100000"]),
     "residual_ppo_walk_long": ("walk", ["--env", "pdqp_gym/Biped5WalkResidual-v0", "--steps", "600000",
                                         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "35"]),
+    **{f"residual_ppo_walk_long_seed{seed}": ("walk", [
+        "--env", "pdqp_gym/Biped5WalkResidual-v0", "--seed", str(seed), "--steps", "552960",
+        "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150"]) for seed in (1, 2)},
 }  # fmt: skip
 """name -> (task, the flags that differ from :data:`COMMON`; they come after it, so they override it)."""
 BASE_ENVS = {"walk": "pdqp_gym/Biped5Walk-v0", "step": "pdqp_gym/Biped5Step-v2"}
