@@ -4,6 +4,7 @@
     python benchmarks/biped_agents.py train [--only NAME ...]   # pdqp-train runs, one after the other
     python benchmarks/biped_agents.py evaluate [--only walk|step]  # held-out seeds, tables, goals
     python benchmarks/biped_agents.py report [--only walk|step]    # the summary again from the episodes CSV
+    python benchmarks/biped_agents.py figure                    # the walk over training seeds (PNG)
     python benchmarks/biped_agents.py ship                      # the runs that meet their SHIP_RULE
 
 **Protocol, fixed before any result was looked at** (docs/residual_agents.md, "Round two on the honest
@@ -268,18 +269,151 @@ def evaluate(runs_dir: Path, only: list[str] | None) -> None:
         if only and task not in only:
             continue
         ctrls = controllers(task, runs_dir)
-        rows, start = [], time.perf_counter()
+        fresh, start = {}, time.perf_counter()
         for name, ctrl in ctrls.items():
-            for split, mass, seed in cases():
-                rows.append({"controller": name, "split": split, "mass_scale": mass, "seed": seed,
-                             **episode(ctrl, task, mass, seed)})  # fmt: skip
+            fresh[name] = [{"controller": name, "split": split, "mass_scale": mass, "seed": seed,
+                            **episode(ctrl, task, mass, seed)} for split, mass, seed in cases()]  # fmt: skip
             print(f"{task}: evaluated {name} ({time.perf_counter() - start:.0f} s, load {ra.load_average()})",
                   flush=True)  # fmt: skip
-        with (FIGURES / f"biped_agents_{task}_episodes.csv").open("w", newline="") as f:
+        path = FIGURES / f"biped_agents_{task}_episodes.csv"
+        order = [*CONTROLLERS, *RUNS]
+        rows = sorted(
+            [r for name in fresh for r in fresh[name]] + kept_rows(task, fresh),
+            key=lambda r: order.index(r["controller"]),
+        )  # stable: each run's cases in order
+        tmp = path.with_suffix(".csv.tmp")  # a crash while writing leaves the old CSV whole
+        with tmp.open("w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
             writer.writeheader()
             writer.writerows(rows)
+        tmp.replace(path)
         report(task, runs_dir)
+
+
+def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
+    """The episodes CSV's rows of the runs of ``task`` that were not evaluated again (their model is
+    absent), so they stay beside the new rows. They were compared with the controllers' episodes of that
+    earlier evaluation; if the controllers' episodes changed since, that comparison no longer holds, and
+    this raises rather than mix the two."""
+    path = FIGURES / f"biped_agents_{task}_episodes.csv"
+    if not path.is_file():
+        return []
+    old = read_episodes(task)
+    kept = [r for r in old if r["controller"] in RUNS and r["controller"] not in fresh]
+    if not kept:
+        return []
+    for name in CONTROLLERS:
+        before = {(r["split"], r["seed"]): (r["end"], r["steps"], r["limit_hits"], r["contact_violations"])
+                  for r in old if r["controller"] == name}  # fmt: skip
+        now = {(r["split"], r["seed"]): (r["end"], int(r["steps"]), int(r["limit_hits"]),
+                                         int(r["contact_violations"])) for r in fresh[name]}  # fmt: skip
+        if before != now:
+            raise RuntimeError(
+                f"{name}'s episodes differ from {path}'s, so the rows kept there for "
+                f"{sorted({r['controller'] for r in kept})} (no model on disk) cannot be "
+                "compared with the new ones; retrain those runs or restore their models"
+            )
+    for name in dict.fromkeys(r["controller"] for r in kept):
+        n = sum(r["controller"] == name for r in kept)
+        print(f"{task}: kept {n} episodes of {name} from {path.name} (no model on disk; the controllers' "
+              "episodes are unchanged)")  # fmt: skip
+    return kept
+
+
+WALK_SEEDS = {0: "residual_ppo_walk_long", **{s: f"residual_ppo_walk_long_seed{s}" for s in (1, 2)}}
+"""Training seed -> run: the walk over training seeds (module docstring)."""
+
+
+def over_seeds(summary: list[dict]) -> str:
+    """The walk over training seeds (:data:`WALK_SEEDS`): each seed's row of :func:`summarize` and, per
+    split, the mean ± 95 % CI (Student t) over the seeds of the per-seed numbers, and on how many seeds
+    each goal is met. Empty if fewer than two of the seeds were evaluated."""
+    keyed = {(s["controller"], s["split"]): s for s in summary}
+    lines = ["| training seed | split | walked 20 | steps mean | per-step output RMSE [rad] | vs mf_pdqp | "
+             "contact violations | limit joint-steps | (a) | (b) | (c) |", "|" + "---|" * 11]  # fmt: skip
+    for split in ("test", "outside"):
+        mine = [(seed, keyed[(name, split)]) for seed, name in WALK_SEEDS.items() if (name, split) in keyed]
+        if len(mine) < 2:
+            return ""
+        for seed, r in mine:
+            lines.append(f"| {seed} | {split} | {r['successes']}/{r['episodes']} | {r['steps_mean']:.1f} | "
+                         f"{r['step_rmse_mean']:.4f} | {100 * r['step_rmse_change']:+.1f} % | "
+                         f"{r['contact_violations']} | {r['limit_hits']} | "
+                         + " | ".join("met" if r[g] else "missed" for g in ("goal_a", "goal_b", "goal_c"))
+                         + " |")  # fmt: skip
+
+        def cell(key: str, fmt: str, scale: float = 1.0) -> str:
+            v = scale * np.array([r[key] for _, r in mine], dtype=float)
+            return f"{v.mean():{fmt}} ± {ra.ci95(v):{fmt.lstrip('+')}}"
+
+        lines.append(f"| mean ± 95 % CI (n = {len(mine)}) | {split} | {cell('successes', '.1f')} | "
+                     f"{cell('steps_mean', '.1f')} | {cell('step_rmse_mean', '.4f')} | "
+                     f"{cell('step_rmse_change', '+.1f', 100)} % | {cell('contact_violations', '.0f')} | "
+                     f"{cell('limit_hits', '.0f')} | "
+                     + " | ".join(f"{sum(r[g] for _, r in mine)}/{len(mine)} seeds"
+                                  for g in ("goal_a", "goal_b", "goal_c")) + " |")  # fmt: skip
+    return "\n".join(lines)
+
+
+def walk_curves() -> dict[int, list[dict]]:
+    """Training seed -> the learning curve ``report`` copied to ``docs/figures/biped_agents_<run>_curve.csv``
+    (the points every 20 000 env steps on the curve seeds 9000–9003, and the final model's)."""
+    out = {}
+    for seed, name in WALK_SEEDS.items():
+        path = FIGURES / f"biped_agents_{name}_curve.csv"
+        if path.is_file():
+            with path.open() as f:
+                out[seed] = [{k: float(v) for k, v in r.items() if k != "seeds"} for r in csv.DictReader(f)]
+    return out
+
+
+def figure() -> Path:
+    """``docs/figures/biped_agents_walk_seeds.png``: the walk's learning curves over the training seeds
+    (mean and 95 % band), with ``mf_pdqp`` and ``mb_pdqp`` alone on the same curve seeds as lines. Each
+    run's last point is its final model; they are drawn at the largest final step count."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import published_modes as pm
+    import sample_efficiency as se
+
+    curves = walk_curves()
+    if len(curves) < 2:
+        raise SystemExit(f"figure: {len(curves)} of the walk's training seeds have a curve; run `report`")
+    final = max(int(c[-1]["timesteps"]) for c in curves.values())
+    grid = sorted(set.intersection(*[{int(r["timesteps"]) for r in c[:-1] if r["timesteps"] % 20_000 == 0}
+                                     for c in curves.values()]))  # fmt: skip
+    x = np.array([*grid, final])
+
+    def column(key: str) -> np.ndarray:
+        return np.array([[next(r[key] for r in c if r["timesteps"] == t) for t in grid] + [c[-1][key]]
+                         for c in curves.values()])  # fmt: skip
+
+    lines = pm.curve_line_rows(RUNS["residual_ppo_walk_long"][1][1], ("mf_pdqp", "mb_pdqp"))
+    panels = [("rmse_mean", "output RMSE [rad], mean of 4 episodes", True, math.inf),
+              ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
+              ("limit_hit_steps", "limit joint-steps (Σ over 4 episodes)", True, math.inf)]  # fmt: skip
+    fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
+    for ax, (key, label, log, high) in zip(axes, panels):
+        se._band(ax, x, column(key), "reference on mf_pdqp", "C0", log=log, high=high)
+        for color, name in (("C3", "mf_pdqp"), ("C2", "mb_pdqp")):
+            ax.axhline(lines[name][key], color=color, ls="--", lw=1.2, label=f"{name} alone")
+        ax.set_xlabel("env steps (agent steps at 50 Hz)")
+        ax.set_ylabel(label)
+        if log:
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Biped5WalkResidual-v0, PPO over training seeds {sorted(curves)}: curve seeds "
+                 "9000–9003, mass scale ~ U(1, 3)\nmean and 95 % band; the last point is each run's final "
+                 "model", fontsize=10)  # fmt: skip
+    fig.tight_layout()
+    out = FIGURES / "biped_agents_walk_seeds.png"
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    print(f"wrote {out} ({', '.join(f'{k} {v}' for k, v in lines.items())})")
+    return out
 
 
 def read_episodes(task: str) -> list[dict]:
@@ -314,24 +448,37 @@ def report(task: str, runs_dir: Path) -> None:
     rows = read_episodes(task)
     for name, (run_task, _) in RUNS.items():
         curve = runs_dir / name / "evaluations.csv"
-        if run_task == task and curve.is_file():
+        if run_task == task and curve.is_file() and (runs_dir / name / "model.zip").is_file():  # finished
             shutil.copyfile(curve, FIGURES / f"biped_agents_{name}_curve.csv")
-    table = markdown(summarize(rows)) + "\n\n" + training_record(task, runs_dir) + "\n\n" + by_mass(rows)
+    summary = summarize(rows)
+    parts = [markdown(summary), *([over_seeds(summary)] if task == "walk" else []),
+             training_record(task, runs_dir), by_mass(rows)]  # fmt: skip
+    table = "\n\n".join(p for p in parts if p)
     (FIGURES / f"biped_agents_{task}_summary.md").write_text(table + "\n")
     print(table)
 
 
+TRAINING_FIELDS = ["run", "task", "env_steps", "train_wall_s", "whole_run_s", "load_before", "load_after",
+                   "training_episodes", "mean_episode_length"]  # fmt: skip
+
+
 def training_record(task: str, runs_dir: Path) -> str:
     """Each run's steps, wall time and load, and its training episodes from the SB3 Monitor: how many, and
-    how they ended early (not the task done: the Monitor keeps returns and lengths, not the reason)."""
-    lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
-             "episodes | mean episode length [agent steps] |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    how they ended early (not the task done: the Monitor keeps returns and lengths, not the reason).
+
+    The rows live in ``docs/figures/biped_agents_training.csv``: a run found in ``runs_dir`` updates its
+    row, a run whose folder is gone keeps the row it had."""
+    from pdqp_gym.agents import metadata
+
+    path = FIGURES / "biped_agents_training.csv"
+    rows = {}
+    if path.is_file():
+        with path.open() as f:
+            rows = {r["run"]: r for r in csv.DictReader(f)}
     for name, (run_task, _) in RUNS.items():
         out = runs_dir / name
-        if run_task != task or not (out / "model.zip").is_file():
+        if not (out / "model.zip").is_file():
             continue
-        from pdqp_gym.agents import metadata
-
         meta = metadata.read(out / "model.zip")
         bench = (
             json.loads((out / "benchmark_run.json").read_text())
@@ -339,14 +486,31 @@ def training_record(task: str, runs_dir: Path) -> str:
             else {}
         )
         lengths = []
-        for path in sorted((out / "monitor").glob("*/*.monitor.csv")):
-            with path.open() as f:
+        for monitor in sorted((out / "monitor").glob("*/*.monitor.csv")):
+            with monitor.open() as f:
                 next(f)
                 lengths += [int(r["l"]) for r in csv.DictReader(f)]
-        lines.append(f"| {name} | {meta['timesteps']} | {meta['train_wall_s']:.1f} | "
-                     f"{bench.get('wall_s', math.nan):.0f} | {bench.get('load_before', '?')} → "
-                     f"{bench.get('load_after', '?')} | {len(lengths)} | "
-                     f"{np.mean(lengths) if lengths else math.nan:.1f} |")  # fmt: skip
+        rows[name] = {"run": name, "task": run_task, "env_steps": meta["timesteps"],
+                      "train_wall_s": f"{meta['train_wall_s']:.1f}",
+                      "whole_run_s": f"{bench.get('wall_s', math.nan):.0f}",
+                      "load_before": bench.get("load_before", "?"),
+                      "load_after": bench.get("load_after", "?"),
+                      "training_episodes": len(lengths),
+                      "mean_episode_length": f"{np.mean(lengths) if lengths else math.nan:.1f}"}  # fmt: skip
+    ordered = [rows[n] for n in RUNS if n in rows] + [r for n, r in rows.items() if n not in RUNS]
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=TRAINING_FIELDS)
+        writer.writeheader()
+        writer.writerows(ordered)
+    tmp.replace(path)
+    lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
+             "episodes | mean episode length [agent steps] |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in ordered:
+        if r["task"] == task:
+            lines.append(f"| {r['run']} | {r['env_steps']} | {r['train_wall_s']} | {r['whole_run_s']} | "
+                         f"{r['load_before']} → {r['load_after']} | {r['training_episodes']} | "
+                         f"{r['mean_episode_length']} |")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -376,7 +540,7 @@ def ship(runs_dir: Path) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate", "report", "ship"))
+    parser.add_argument("command", choices=("train", "evaluate", "report", "figure", "ship"))
     parser.add_argument("--runs", default=str(ROOT / "runs" / "bipedrl"), help="run folders")
     parser.add_argument("--only", nargs="*", help="only these runs (train) or tasks (evaluate: walk, step)")
     args = parser.parse_args()
@@ -388,6 +552,8 @@ def main() -> int:
     elif args.command == "report":  # the summary again from the episodes CSV, no episode rerun
         for task in args.only or ("walk", "step"):
             report(task, runs_dir)
+    elif args.command == "figure":
+        figure()
     else:
         ship(runs_dir)
     return 0

@@ -137,6 +137,8 @@ class Study:
     """What a failed episode is, in the figure's titles."""
     split: str = "cartpole"
     """The held-out split ``heldout`` runs: ``"cartpole"``, ``"biped"`` or ``"arm"`` (:func:`heldout`)."""
+    inputs: int = 2
+    """The robot's actuated joints: a physics step is this many joint-steps (the torque-limit share)."""
 
     @property
     def prefix(self) -> str:
@@ -177,6 +179,7 @@ STUDIES = {
         "io_residual: correction on IO linearisation\n   (Castañeda et al., L4DC 2020)\n\n"
         "held-out: seeds 9000-9003, mass ~ U(1, 3);\nfailure: no honest step completed.\n"
         "Lines: the controllers alone (zero action).", failure="no honest step completed", split="biped",
+        inputs=4,
     ),
     "arm": Study(
         name="arm", env_id="pdqp_gym/ArmTrackResidual-v0", algo="ppo",
@@ -185,7 +188,7 @@ STUDIES = {
         lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Arm, 7-DOF Panda (ArmTrackResidual-v0), PPO, payload ~ U(0, 3) kg", rmse_unit="rad",
         heldout_controllers=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"),
-        failure="not completed: a limit, or > 0.3 rad off at 10 s", split="arm",
+        failure="not completed: a limit, or > 0.3 rad off at 10 s", split="arm", inputs=7,
     ),
 }  # fmt: skip
 
@@ -354,9 +357,19 @@ def cumulative(rows: list[dict], key: str, grid: np.ndarray) -> np.ndarray:
     return np.where(idx > 0, total[np.maximum(idx - 1, 0)], 0.0)
 
 
-def run_totals(mode: str, seed: int, out: Path) -> dict:
-    """One run's training-time safety totals and its final learning-curve point."""
+LAST = 200
+"""The training episodes whose mean length the summary reports (the last ones of a run)."""
+
+
+def run_totals(mode: str, seed: int, out: Path, inputs: int = CARTPOLE.inputs) -> dict:
+    """One run's training-time safety totals and its final learning-curve point. ``inputs`` (the robot's
+    actuated joints) turns the torque-limit joint-steps into a share of all joint-steps."""
     rows = read_safety(out / "training_safety.csv")
+    finished = [r for r in rows if r["termination_reason"] != "unfinished"]
+    done = [r["timesteps"] for r in finished if not r["failed"]]
+    fell = [r["timesteps"] for r in finished if r["failed"]]
+    physics = sum(r.get("physics_steps", math.nan) for r in rows)  # the Monitor fallback has none
+    hits = sum(r["torque_limit_joint_steps"] for r in rows)
     curve = read_curve(out / "evaluations.csv")
     bench = out / "benchmark_run.json"
     record = json.loads(bench.read_text()) if bench.is_file() else {"attempts": []}
@@ -372,6 +385,11 @@ def run_totals(mode: str, seed: int, out: Path) -> dict:
         "clf_relaxed_agent_steps": relaxed,
         "clf_relaxed_fraction": relaxed / agent_steps if agent_steps else math.nan,
         "delta_max": _nanmax([r["delta_max"] for r in rows]) if mode in QP_MODES else math.nan,
+        "completed_episodes": len(done), "first_completed_at": min(done) if done else math.nan,
+        "last_fall_at": max(fell) if fell else math.nan,
+        f"mean_agent_steps_last_{LAST}": float(np.mean([r["agent_steps"] for r in finished[-LAST:]])),
+        "physics_steps": physics,
+        "torque_limit_share": hits / (inputs * physics) if physics else math.nan,
         "final_timesteps": curve[-1]["timesteps"], "final_rmse": curve[-1]["rmse_mean"],
         "final_limit_hit_steps": curve[-1]["limit_hit_steps"], "final_failures": curve[-1]["failures"],
         # a run trained outside ``train`` has no attempts: its curve's wall-clock, its load not recorded
@@ -424,7 +442,7 @@ def evaluate(runs: Path, seeds=CARTPOLE.seeds, round_two: Path | None = None,
                 continue
             print(f"{mode} seed {seed}: {out}")
             curves += [{"mode": mode, "seed": seed, **r} for r in read_curve(out / "evaluations.csv")]
-            totals.append({**run_totals(mode, seed, out), "folder": str(out)})
+            totals.append({**run_totals(mode, seed, out, study.inputs), "folder": str(out)})
     if not totals:
         raise StudyError(f"no finished run under {runs}; run `train` first")
     _write_csv(FIGURES / f"{prefix}_curves.csv", curves)
@@ -508,6 +526,21 @@ def summary(curves: list[dict], totals: list[dict], study: Study = CARTPOLE) -> 
             + f"{_cell([100 * v for v in col['clf_relaxed_fraction']], 1, n)} | "
             f"{'—' if not math.isfinite(dmax) else f'{dmax:.3g}'} |"
         )
+    episodes = [f"| mode | n seeds | training episodes that did not fail (failure: {study.failure}) | "
+                f"first at [env steps] | last training failure at [env steps] | mean length of the last "
+                f"{LAST} [agent steps] | training torque-limit share [% of joint-steps] |",
+                "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for mode in study.modes:
+        mine = [t for t in totals if t["mode"] == mode]
+        if not mine:
+            continue
+        col = {k: [t[k] for t in mine] for k in mine[0]}
+        first = [f"{v:.0f}" if math.isfinite(v) else "none" for v in col["first_completed_at"]]
+        last = [f"{v:.0f}" if math.isfinite(v) else "none" for v in col["last_fall_at"]]
+        episodes.append(f"| {mode} | {len(mine)} | {_cell(col['completed_episodes'], 1)} | "
+                        f"{' / '.join(first)} | {' / '.join(last)} | "
+                        f"{_cell(col[f'mean_agent_steps_last_{LAST}'], 1)} | "
+                        f"{_cell([100 * v for v in col['torque_limit_share']], 2, len(mine))} |")  # fmt: skip
     runs_ = ["| mode | seed | folder | wall-clock of the run [s] | load before (1/5/15 min) | final held-out "
              "RMSE | training falls | training torque-limit joint-steps |",
              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -517,7 +550,7 @@ def summary(curves: list[dict], totals: list[dict], study: Study = CARTPOLE) -> 
         runs_.append(f"| {t['mode']} | {t['seed']} | {folder.relative_to(folder.parents[1])} "
                      f"| {t['wall_s']:.0f} | {t['load']} | {t['final_rmse']:.4f} | {t['falls']} | "
                      f"{'—' if not math.isfinite(hits) else int(hits)} |")  # fmt: skip
-    return "\n".join(head) + "\n\n" + "\n".join(runs_)
+    return "\n".join(head) + "\n\n" + "\n".join(episodes) + "\n\n" + "\n".join(runs_)
 
 
 def _band(ax, x, ys, label, color, log=False, high=math.inf):

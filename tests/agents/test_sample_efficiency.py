@@ -115,6 +115,13 @@ def test_evaluate_and_figure_on_fabricated_runs(tmp_path, monkeypatch):
     assert f"| 4 ± 0 | 4.0 ± 0.0 | 4.0 ± 0.0 | 240 ± {hits_half:.0f} | — | — |" in text
     assert "| reference | 2 | 0.1000 ± 0.0000 | 0.1000 ± 0.0000 | 0.0200 ± 0.0000 |" in text
     assert "| 0.0 ± 0.0 | 0.0 ± 0.0 | 0 ± 0 | 20.0 ± 0.0 | 0.5 |" in text  # 100 of 500 agent steps
+    # the training episodes in detail: raw's 4 fell (the last ended at 2 000 env steps), reference's 4
+    # completed (the first at 500); raw's torque-limit share is 4·40·seed of 2 inputs × 4 × 9 000 steps
+    share = 100 * np.array([160, 320]) / (2 * 4 * 9000)
+    share_half = 12.706204736174707 * np.std(share, ddof=1) / np.sqrt(2)
+    assert f"| raw | 2 | 0.0 ± 0.0 | none / none | 2000 / 2000 | 500.0 ± 0.0 | {share.mean():.2f} ± " \
+           f"{share_half:.2f} |" in text  # fmt: skip
+    assert "| reference | 2 | 4.0 ± 0.0 | 500 / 500 | none / none | 500.0 ± 0.0 | 0.00 ± 0.00 |" in text
     titles = se.figure()
     assert len(titles) == 6 and not any("contact" in t for t in titles)  # the cart-pole has no contacts
     assert (tmp_path / "figures" / f"{se.CARTPOLE.prefix}.png").stat().st_size > 10_000

@@ -1,0 +1,118 @@
+"""benchmarks/biped_agents.py: the walk over training seeds, kept episodes of runs whose model is gone, and
+the training record that outlives a run folder."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "biped_agents.py"
+_SPEC = importlib.util.spec_from_file_location("biped_agents", SCRIPT)
+ba = importlib.util.module_from_spec(_SPEC)
+sys.modules[_SPEC.name] = ba
+_SPEC.loader.exec_module(ba)
+
+T975_2 = 4.302652729911275  # Student t, 0.975 quantile, 2 degrees of freedom
+
+
+def episode_row(controller: str, split: str, seed: int, steps: int, limit_hits: int, rmse: float) -> dict:
+    return {"controller": controller, "split": split, "mass_scale": 1.5, "seed": seed,
+            "end": "walked" if steps == 20 else "slip", "steps": steps, "t_end": 9.0, "step_rmse_mean": rmse,
+            "rmse": rmse, "contact_violations": 10, "limit_hits": limit_hits, "physics_steps": 9000,
+            "step_length_mean": 0.25, "step_duration_mean": 0.4, "independent_check": ""}  # fmt: skip
+
+
+def fabricated(walks: dict[str, tuple[int, int, float]]) -> list[dict]:
+    """Two test seeds and one outside seed per controller: (steps, limit hits, per-step RMSE) each."""
+    rows = []
+    for name, (steps, hits, rmse) in walks.items():
+        rows += [episode_row(name, "test", s, steps, hits, rmse) for s in (10000, 10001)]
+        rows.append(episode_row(name, "outside", 10000, steps, hits, rmse))
+    return rows
+
+
+WALKS = {
+    "mf_pdqp": (5, 100, 0.10),
+    "mb_pdqp": (20, 50, 0.01),
+    "residual_ppo_walk_long": (20, 90, 0.04),
+    "residual_ppo_walk_long_seed1": (20, 120, 0.05),
+    "residual_ppo_walk_long_seed2": (4, 60, 0.06),
+}
+
+
+def test_the_walk_over_training_seeds():
+    """Each seed's row with its goals, then the mean ± 95 % t-interval over the three seeds and on how many
+    seeds each goal is met; with one seed evaluated there is no table."""
+    text = ba.over_seeds(ba.summarize(fabricated(WALKS)))
+    # seed 1: 20 steps like mb_pdqp, −50 % RMSE, 2·120 = 240 limit joint-steps > mf_pdqp's 200: (c) missed
+    assert "| 1 | test | 2/2 | 20.0 | 0.0500 | -50.0 % | 20 | 240 | met | met | missed |" in text
+    # seed 2: 4 steps where mb_pdqp walks 20: (a) missed; −40 % RMSE: (b) met; 120 ≤ 200, 20 ≤ 20: (c) met
+    assert "| 2 | test | 0/2 | 4.0 | 0.0600 | -40.0 % | 20 | 120 | missed | met | met |" in text
+    steps = np.array([20.0, 20.0, 4.0])
+    hits = np.array([180.0, 240.0, 120.0])
+    cell = f"{steps.mean():.1f} ± {T975_2 * steps.std(ddof=1) / np.sqrt(3):.1f}"
+    hits_cell = f"{hits.mean():.0f} ± {T975_2 * hits.std(ddof=1) / np.sqrt(3):.0f}"
+    row = next(line for line in text.splitlines() if line.startswith("| mean ± 95 % CI (n = 3) | test"))
+    assert f"| {cell} |" in row and f"| {hits_cell} |" in row
+    assert row.endswith("| 2/3 seeds | 3/3 seeds | 2/3 seeds |")
+    one = {k: v for k, v in WALKS.items() if not k.endswith(("seed1", "seed2"))}
+    assert ba.over_seeds(ba.summarize(fabricated(one))) == ""
+
+
+def _write_episodes(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_the_episodes_of_a_run_whose_model_is_gone_are_kept(tmp_path, monkeypatch, capsys):
+    """A run not evaluated again keeps its rows, as long as the controllers' episodes are the ones it was
+    compared with; when those changed, evaluation stops and names the runs it would mix."""
+    monkeypatch.setattr(ba, "FIGURES", tmp_path)
+    old = fabricated(WALKS)
+    _write_episodes(tmp_path / "biped_agents_walk_episodes.csv", old)
+    fresh = {name: [r for r in old if r["controller"] == name] for name in ("mf_pdqp", "mb_pdqp")}
+    seed1 = "residual_ppo_walk_long_seed1"
+    fresh[seed1] = [r for r in old if r["controller"] == seed1]
+    kept = ba.kept_rows("walk", fresh)
+    assert {r["controller"] for r in kept} == {"residual_ppo_walk_long", "residual_ppo_walk_long_seed2"}
+    assert len(kept) == 6 and all(isinstance(r["limit_hits"], int) for r in kept)
+    out = capsys.readouterr().out
+    assert "kept 3 episodes of residual_ppo_walk_long from biped_agents_walk_episodes.csv" in out
+    changed = {**fresh, "mf_pdqp": [{**r, "steps": r["steps"] + 1} for r in fresh["mf_pdqp"]]}
+    with pytest.raises(RuntimeError, match="mf_pdqp's episodes differ .*residual_ppo_walk_long'"):
+        ba.kept_rows("walk", changed)
+
+
+def test_the_training_record_outlives_the_run_folder(tmp_path, monkeypatch):
+    """A run found on disk writes its row (steps from its model's metadata, episodes from its Monitor files);
+    a run whose folder is gone keeps the row the CSV had."""
+    from pdqp_gym.agents import metadata
+
+    monkeypatch.setattr(ba, "FIGURES", tmp_path)
+    (tmp_path / "biped_agents_training.csv").write_text(
+        ",".join(ba.TRAINING_FIELDS)
+        + "\nresidual_ppo_walk_long,walk,553908,1961.4,2118,3.20,1.88,1468,377.0\n"
+    )
+    run = tmp_path / "runs" / "residual_ppo_walk_long_seed1"
+    (run / "monitor" / "part0").mkdir(parents=True)
+    (run / "model.zip").write_bytes(b"")
+    monitor = '#{"t_start": 0}\nr,l,t\n1.0,300,1.0\n2.0,500,2.0\n'
+    (run / "monitor" / "part0" / "0.monitor.csv").write_text(monitor)
+    (run / "benchmark_run.json").write_text(json.dumps({"wall_s": 1800.4, "load_before": "2.0",
+                                                        "load_after": "2.1"}))  # fmt: skip
+    monkeypatch.setattr(metadata, "read", lambda path: {"timesteps": 552960, "train_wall_s": 1750.25})
+    text = ba.training_record("walk", tmp_path / "runs")
+    assert "| residual_ppo_walk_long | 553908 | 1961.4 | 2118 | 3.20 → 1.88 | 1468 | 377.0 |" in text
+    assert "| residual_ppo_walk_long_seed1 | 552960 | 1750.2 | 1800 | 2.0 → 2.1 | 2 | 400.0 |" in text
+    rows = list(csv.DictReader((tmp_path / "biped_agents_training.csv").open()))
+    assert [r["run"] for r in rows] == ["residual_ppo_walk_long", "residual_ppo_walk_long_seed1"]
