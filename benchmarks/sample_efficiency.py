@@ -34,7 +34,13 @@ results was looked at:
   limit or with a non-finite state, or it reached 10 s more than 0.3 rad off q_d.
   ``heldout`` runs the final models and mf_pdqp, mb_pdqp, io_qp and io_linearization on
   ``benchmarks/residual_agents.py``'s arm split: test seeds 10000–10029 at payload
-  ``default_rng(s).uniform(0, 3)`` kg, outside 4 and 5 kg on seeds 10000–10004.
+  ``default_rng(s).uniform(0, 3)`` kg, outside 4 and 5 kg on seeds 10000–10004. Its fifth mode,
+  ``raw_clfreward`` (the plain agent with CLF-RL's reward, the cart-pole's flags unchanged), was added after
+  the four above were evaluated and before it was trained; it is the issue's CLF-shaped plain baseline on
+  the arm, not a setting tuned on those results.
+- ``arm_sac``: the arm study with SAC (the cart-pole's SAC defaults above, 100 000 env steps), its four
+  first modes, training seeds 0, 1, 2 (seed 0 of every mode first), the same curve seeds, lines and
+  held-out split. Fixed before any of its runs was trained.
 
 ``--max-minutes`` is a safety cap only (the study's ``max_minutes``); a run stopped by it is partial, and
 ``train --max-minutes M`` with a larger M resumes it.
@@ -183,7 +189,8 @@ STUDIES = {
     ),
     "arm": Study(
         name="arm", env_id="pdqp_gym/ArmTrackResidual-v0", algo="ppo",
-        modes={m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")}, seeds=(1, 2, 0),
+        modes={**{m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")},
+               "raw_clfreward": CARTPOLE_MODES["raw_clfreward"]}, seeds=(1, 2, 0),
         eval_every=10_000, checkpoints=(20_000, 50_000), max_minutes=40.0,
         lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Arm, 7-DOF Panda (ArmTrackResidual-v0), PPO, payload ~ U(0, 3) kg", rmse_unit="rad",
@@ -191,6 +198,11 @@ STUDIES = {
         failure="not completed: a limit, or > 0.3 rad off at 10 s", split="arm", inputs=7,
     ),
 }  # fmt: skip
+STUDIES["arm_sac"] = Study(
+    **{**vars(STUDIES["arm"]), "name": "arm_sac", "algo": "sac", "seeds": (0, 1, 2),
+       "modes": {m: STUDIES["arm"].modes[m] for m in ("reference", "raw", "clf", "io_residual")},
+       "title": "Arm, 7-DOF Panda (ArmTrackResidual-v0), SAC, payload ~ U(0, 3) kg"},
+)  # fmt: skip
 
 
 class StudyError(RuntimeError):

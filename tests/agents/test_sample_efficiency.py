@@ -218,6 +218,12 @@ def test_the_studies_commands(tmp_path):
     arm = se.command(tmp_path, "io_residual", 1, study=se.STUDIES["arm"])
     assert arm[arm.index("--env") + 1] == "pdqp_gym/ArmTrackResidual-v0" and "--eval-every" not in arm
     assert arm[arm.index("--mode") + 1] == "io_residual" and arm[arm.index("--steps") + 1] == "100000"
+    clf_reward = se.command(tmp_path, "raw_clfreward", 0, study=se.STUDIES["arm"])
+    assert clf_reward[clf_reward.index("--env-kwargs") + 1] == '{"reward":"clf"}'
+    arm_sac = se.command(tmp_path, "clf", 2, study=se.STUDIES["arm_sac"])
+    assert arm_sac[arm_sac.index("--algo") + 1] == "sac" and arm_sac[arm_sac.index("--mode") + 1] == "clf"
+    assert arm_sac[arm_sac.index("--env") + 1] == "pdqp_gym/ArmTrackResidual-v0"
+    assert se.STUDIES["arm_sac"].seeds == (0, 1, 2) and "raw_clfreward" not in se.STUDIES["arm_sac"].modes
 
 
 def test_snap_keeps_an_exact_final_point():
