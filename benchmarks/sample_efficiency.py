@@ -778,10 +778,42 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
               f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
     if study.split == "cartpole":
         paired(rows)
-    _write_csv(FIGURES / f"{study.prefix}_heldout.csv", rows)
+    path = FIGURES / f"{study.prefix}_heldout.csv"
+    rows += kept_heldout(path, rows, study)
+    order = [*study.heldout_controllers, *study.modes]
+    rows.sort(key=lambda r: order.index(r["controller"]))  # stable: each one's cases stay in order
+    _write_csv(path, rows)
     text = heldout_summary(rows, HELDOUT_COLUMNS[study.split])
     (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
     print(text)
+
+
+def kept_heldout(path: Path, rows: list[dict], study: Study) -> list[dict]:
+    """The rows of ``path`` (an earlier ``heldout``'s CSV) of the study's modes that ``rows`` does not run
+    again (``--modes`` a subset), so that evaluating some modes keeps the others. They were compared with
+    the controllers' episodes of that earlier run; if those changed (a different RMSE or limit count on a
+    case), the two cannot share a table and this raises :class:`StudyError`."""
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        old = list(csv.DictReader(f))
+    now = {r["controller"] for r in rows}
+    kept = [r for r in old if r["controller"] in study.modes and r["controller"] not in now]
+    if not kept:
+        return []
+    case = [k for k in old[0] if k not in ("controller", "training_seed")][:3]  # split, axis, seed
+    before = {tuple(r[k] for k in ["controller", *case]): (float(r["rmse"]), int(r["limit_hits"]))
+              for r in old if r["training_seed"] == "-1"}  # fmt: skip
+    for r in rows:
+        key = tuple(str(r[k]) for k in ["controller", *case])
+        if int(r["training_seed"]) == -1 and key in before and before[key] != (r["rmse"], r["limit_hits"]):
+            raise StudyError(f"{r['controller']}'s held-out episode {key[1:]} differs from {path}'s, so that "
+                             f"file's rows of {sorted({k['controller'] for k in kept})} cannot join the new "
+                             "ones; run heldout for every mode")  # fmt: skip
+    for name in dict.fromkeys(r["controller"] for r in kept):
+        n = sum(r["controller"] == name for r in kept)
+        print(f"kept {n} held-out episodes of {name} from {path.name}")
+    return kept
 
 
 def paired(rows: list[dict]) -> None:

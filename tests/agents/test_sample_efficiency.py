@@ -324,3 +324,22 @@ def test_the_arm_heldout_counts_completed_episodes_and_their_time():
     time_, rmse = (t * np.std(v, ddof=1) / np.sqrt(2) for v in ([10.0, 7.0], [0.03, 0.02]))
     expected = f"| reference | 2 | test | 2 | 1.0 ± 0.0 | 8.50 ± {time_:.2f} | 0.0250 ± {rmse:.4f} | 6 ± 0 |"
     assert expected in text
+
+
+def test_heldout_keeps_the_modes_it_does_not_run_again(tmp_path, capsys):
+    """``heldout --modes clf`` keeps the earlier CSV's rows of the other modes when the controllers'
+    episodes are unchanged, and refuses to mix them when a controller's episode changed."""
+    study = se.STUDIES["arm"]
+
+    def row(name, seed, rmse, hits=3):
+        return {"controller": name, "training_seed": seed, "split": "test", "payload_mass": 1.5,
+                "seed": 10000, "rmse": rmse, "limit_hits": hits}  # fmt: skip
+
+    path = tmp_path / "heldout.csv"
+    se._write_csv(path, [row("mf_pdqp", -1, 0.05), row("reference", 0, 0.03), row("clf", 0, 0.02)])
+    kept = se.kept_heldout(path, [row("mf_pdqp", -1, 0.05), row("clf", 0, 0.01)], study)
+    assert [(r["controller"], r["rmse"]) for r in kept] == [("reference", "0.03")]
+    assert "kept 1 held-out episodes of reference" in capsys.readouterr().out
+    with pytest.raises(se.StudyError, match="mf_pdqp's held-out episode .* differs"):
+        se.kept_heldout(path, [row("mf_pdqp", -1, 0.05, hits=4), row("clf", 0, 0.01)], study)
+    assert se.kept_heldout(tmp_path / "absent.csv", [row("clf", 0, 0.01)], study) == []
