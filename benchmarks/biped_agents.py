@@ -302,11 +302,16 @@ def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
     kept = [r for r in old if r["controller"] in RUNS and r["controller"] not in fresh]
     if not kept:
         return []
+
+    def outcome(r: dict) -> tuple:  # NaN (no step completed) written as "nan" compares equal as text
+        return (r["end"], int(r["steps"]), int(r["limit_hits"]), int(r["contact_violations"]),
+                repr(float(r["step_rmse_mean"])), repr(float(r["rmse"])))  # fmt: skip
+
     for name in CONTROLLERS:
-        before = {(r["split"], r["seed"]): (r["end"], r["steps"], r["limit_hits"], r["contact_violations"])
-                  for r in old if r["controller"] == name}  # fmt: skip
-        now = {(r["split"], r["seed"]): (r["end"], int(r["steps"]), int(r["limit_hits"]),
-                                         int(r["contact_violations"])) for r in fresh[name]}  # fmt: skip
+        before = {
+            (r["split"], r["mass_scale"], r["seed"]): outcome(r) for r in old if r["controller"] == name
+        }
+        now = {(r["split"], float(r["mass_scale"]), r["seed"]): outcome(r) for r in fresh[name]}
         if before != now:
             raise RuntimeError(
                 f"{name}'s episodes differ from {path}'s, so the rows kept there for "
@@ -327,14 +332,17 @@ WALK_SEEDS = {0: "residual_ppo_walk_long", **{s: f"residual_ppo_walk_long_seed{s
 def over_seeds(summary: list[dict]) -> str:
     """The walk over training seeds (:data:`WALK_SEEDS`): each seed's row of :func:`summarize` and, per
     split, the mean ± 95 % CI (Student t) over the seeds of the per-seed numbers, and on how many seeds
-    each goal is met. Empty if fewer than two of the seeds were evaluated."""
+    each goal is met. Empty if fewer than two of the seeds were evaluated on the test split."""
     keyed = {(s["controller"], s["split"]): s for s in summary}
     lines = ["| training seed | split | walked 20 | steps mean | per-step output RMSE [rad] | vs mf_pdqp | "
              "contact violations | limit joint-steps | (a) | (b) | (c) |", "|" + "---|" * 11]  # fmt: skip
-    for split in ("test", "outside"):
-        mine = [(seed, keyed[(name, split)]) for seed, name in WALK_SEEDS.items() if (name, split) in keyed]
+    splits = {split: [(seed, keyed[(name, split)]) for seed, name in WALK_SEEDS.items()
+                      if (name, split) in keyed] for split in ("test", "outside")}  # fmt: skip
+    if len(splits["test"]) < 2:
+        return ""
+    for split, mine in splits.items():
         if len(mine) < 2:
-            return ""
+            continue
         for seed, r in mine:
             lines.append(f"| {seed} | {split} | {r['successes']}/{r['episodes']} | {r['steps_mean']:.1f} | "
                          f"{r['step_rmse_mean']:.4f} | {100 * r['step_rmse_change']:+.1f} % | "

@@ -779,7 +779,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     if study.split == "cartpole":
         paired(rows)
     path = FIGURES / f"{study.prefix}_heldout.csv"
-    rows += kept_heldout(path, rows, study)
+    rows += kept_heldout(path, rows, study, key)
     order = [*study.heldout_controllers, *study.modes]
     rows.sort(key=lambda r: order.index(r["controller"]))  # stable: each one's cases stay in order
     _write_csv(path, rows)
@@ -788,11 +788,12 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     print(text)
 
 
-def kept_heldout(path: Path, rows: list[dict], study: Study) -> list[dict]:
+def kept_heldout(path: Path, rows: list[dict], study: Study, key: str = "mass_scale") -> list[dict]:
     """The rows of ``path`` (an earlier ``heldout``'s CSV) of the study's modes that ``rows`` does not run
     again (``--modes`` a subset), so that evaluating some modes keeps the others. They were compared with
-    the controllers' episodes of that earlier run; if those changed (a different RMSE or limit count on a
-    case), the two cannot share a table and this raises :class:`StudyError`."""
+    the controllers' episodes of that earlier run; if those changed (other cases, or a different RMSE or
+    limit count on one; ``key`` is the case's model-error column), the two cannot share a table and this
+    raises :class:`StudyError`."""
     if not path.is_file():
         return []
     with path.open(newline="") as f:
@@ -801,15 +802,20 @@ def kept_heldout(path: Path, rows: list[dict], study: Study) -> list[dict]:
     kept = [r for r in old if r["controller"] in study.modes and r["controller"] not in now]
     if not kept:
         return []
-    case = [k for k in old[0] if k not in ("controller", "training_seed")][:3]  # split, axis, seed
-    before = {tuple(r[k] for k in ["controller", *case]): (float(r["rmse"]), int(r["limit_hits"]))
-              for r in old if r["training_seed"] == "-1"}  # fmt: skip
-    for r in rows:
-        key = tuple(str(r[k]) for k in ["controller", *case])
-        if int(r["training_seed"]) == -1 and key in before and before[key] != (r["rmse"], r["limit_hits"]):
-            raise StudyError(f"{r['controller']}'s held-out episode {key[1:]} differs from {path}'s, so that "
-                             f"file's rows of {sorted({k['controller'] for k in kept})} cannot join the new "
-                             "ones; run heldout for every mode")  # fmt: skip
+
+    def episodes(group: list[dict]) -> dict:  # case -> outcome, as text both ways (NaN equal to NaN)
+        return {(r["controller"], r["split"], repr(float(r[key])), str(r["seed"])):
+                (repr(float(r["rmse"])), int(r["limit_hits"])) for r in group
+                if int(r["training_seed"]) == -1}  # fmt: skip
+
+    before, after = episodes(old), episodes(rows)
+    for name in dict.fromkeys(k[0] for k in after):
+        mine_before = {k: v for k, v in before.items() if k[0] == name}
+        mine_after = {k: v for k, v in after.items() if k[0] == name}
+        if mine_before != mine_after:
+            raise StudyError(f"{name}'s held-out episodes differ from {path}'s (other cases or outcomes), so "
+                             f"that file's rows of {sorted({k['controller'] for k in kept})} cannot join "
+                             "the new ones; run heldout for every mode")  # fmt: skip
     for name in dict.fromkeys(r["controller"] for r in kept):
         n = sum(r["controller"] == name for r in kept)
         print(f"kept {n} held-out episodes of {name} from {path.name}")

@@ -23,19 +23,21 @@ _SPEC.loader.exec_module(ba)
 T975_2 = 4.302652729911275  # Student t, 0.975 quantile, 2 degrees of freedom
 
 
-def episode_row(controller: str, split: str, seed: int, steps: int, limit_hits: int, rmse: float) -> dict:
-    return {"controller": controller, "split": split, "mass_scale": 1.5, "seed": seed,
+def episode_row(controller: str, split: str, seed: int, steps: int, limit_hits: int, rmse: float,
+                mass: float = 1.5) -> dict:  # fmt: skip
+    return {"controller": controller, "split": split, "mass_scale": mass, "seed": seed,
             "end": "walked" if steps == 20 else "slip", "steps": steps, "t_end": 9.0, "step_rmse_mean": rmse,
             "rmse": rmse, "contact_violations": 10, "limit_hits": limit_hits, "physics_steps": 9000,
             "step_length_mean": 0.25, "step_duration_mean": 0.4, "independent_check": ""}  # fmt: skip
 
 
 def fabricated(walks: dict[str, tuple[int, int, float]]) -> list[dict]:
-    """Two test seeds and one outside seed per controller: (steps, limit hits, per-step RMSE) each."""
+    """Two test seeds, and one outside seed at two mass scales, per controller: (steps, limit hits,
+    per-step RMSE) each."""
     rows = []
     for name, (steps, hits, rmse) in walks.items():
         rows += [episode_row(name, "test", s, steps, hits, rmse) for s in (10000, 10001)]
-        rows.append(episode_row(name, "outside", 10000, steps, hits, rmse))
+        rows += [episode_row(name, "outside", 10000, steps, hits, rmse, mass) for mass in (0.5, 3.5)]
     return rows
 
 
@@ -63,6 +65,9 @@ def test_the_walk_over_training_seeds():
     row = next(line for line in text.splitlines() if line.startswith("| mean ± 95 % CI (n = 3) | test"))
     assert f"| {cell} |" in row and f"| {hits_cell} |" in row
     assert row.endswith("| 2/3 seeds | 3/3 seeds | 2/3 seeds |")
+    test_only = [r for r in fabricated(WALKS) if r["split"] == "test" or not r["controller"].endswith("d2")]
+    two = ba.over_seeds(ba.summarize(test_only))  # outside: seed 2 absent, seeds 0 and 1 still summarised
+    assert "| mean ± 95 % CI (n = 3) | test |" in two and "| mean ± 95 % CI (n = 2) | outside |" in two
     one = {k: v for k, v in WALKS.items() if not k.endswith(("seed1", "seed2"))}
     assert ba.over_seeds(ba.summarize(fabricated(one))) == ""
 
@@ -85,12 +90,17 @@ def test_the_episodes_of_a_run_whose_model_is_gone_are_kept(tmp_path, monkeypatc
     fresh[seed1] = [r for r in old if r["controller"] == seed1]
     kept = ba.kept_rows("walk", fresh)
     assert {r["controller"] for r in kept} == {"residual_ppo_walk_long", "residual_ppo_walk_long_seed2"}
-    assert len(kept) == 6 and all(isinstance(r["limit_hits"], int) for r in kept)
+    assert len(kept) == 8 and all(isinstance(r["limit_hits"], int) for r in kept)
     out = capsys.readouterr().out
-    assert "kept 3 episodes of residual_ppo_walk_long from biped_agents_walk_episodes.csv" in out
-    changed = {**fresh, "mf_pdqp": [{**r, "steps": r["steps"] + 1} for r in fresh["mf_pdqp"]]}
-    with pytest.raises(RuntimeError, match="mf_pdqp's episodes differ .*residual_ppo_walk_long'"):
-        ba.kept_rows("walk", changed)
+    assert "kept 4 episodes of residual_ppo_walk_long from biped_agents_walk_episodes.csv" in out
+
+    def one_changed(**change):  # mf_pdqp's episode at mass 0.5 outside only
+        mf = [{**r, **change} if r["mass_scale"] == 0.5 else r for r in fresh["mf_pdqp"]]
+        return {**fresh, "mf_pdqp": mf}
+
+    for change in ({"steps": 6}, {"step_rmse_mean": 0.11}, {"limit_hits": 101}):
+        with pytest.raises(RuntimeError, match="mf_pdqp's episodes differ .*residual_ppo_walk_long'"):
+            ba.kept_rows("walk", one_changed(**change))
 
 
 def test_the_training_record_outlives_the_run_folder(tmp_path, monkeypatch):

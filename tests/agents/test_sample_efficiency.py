@@ -337,9 +337,16 @@ def test_heldout_keeps_the_modes_it_does_not_run_again(tmp_path, capsys):
 
     path = tmp_path / "heldout.csv"
     se._write_csv(path, [row("mf_pdqp", -1, 0.05), row("reference", 0, 0.03), row("clf", 0, 0.02)])
-    kept = se.kept_heldout(path, [row("mf_pdqp", -1, 0.05), row("clf", 0, 0.01)], study)
+    key = "payload_mass"
+    kept = se.kept_heldout(path, [row("mf_pdqp", -1, 0.05), row("clf", 0, 0.01)], study, key)
     assert [(r["controller"], r["rmse"]) for r in kept] == [("reference", "0.03")]
     assert "kept 1 held-out episodes of reference" in capsys.readouterr().out
-    with pytest.raises(se.StudyError, match="mf_pdqp's held-out episode .* differs"):
-        se.kept_heldout(path, [row("mf_pdqp", -1, 0.05, hits=4), row("clf", 0, 0.01)], study)
-    assert se.kept_heldout(tmp_path / "absent.csv", [row("clf", 0, 0.01)], study) == []
+    with pytest.raises(se.StudyError, match="mf_pdqp's held-out episodes differ"):
+        se.kept_heldout(path, [row("mf_pdqp", -1, 0.05, hits=4), row("clf", 0, 0.01)], study, key)
+    other_case = {**row("mf_pdqp", -1, 0.05), key: 2.5}  # another payload: other cases
+    with pytest.raises(se.StudyError, match="other cases or outcomes"):
+        se.kept_heldout(path, [other_case, row("clf", 0, 0.01)], study, key)
+    nan = tmp_path / "nan.csv"  # an unchanged NaN RMSE is the same episode
+    se._write_csv(nan, [row("mf_pdqp", -1, float("nan")), row("reference", 0, 0.03)])
+    assert len(se.kept_heldout(nan, [row("mf_pdqp", -1, float("nan")), row("clf", 0, 0.01)], study, key)) == 1
+    assert se.kept_heldout(tmp_path / "absent.csv", [row("clf", 0, 0.01)], study, key) == []
