@@ -640,7 +640,7 @@ def figure(study: Study = CARTPOLE) -> list[str]:
         for ax, rows, key, _, _ in panels:
             x, ys = _group(rows, mode, key)
             if len(ys):
-                high = 100.0 if ax is clf_ax else math.inf
+                high = 100.0 if ax is clf_ax else len(ra.CURVE_SEEDS) if key == "failures" else math.inf
                 _band(ax, x, ys, mode, colors[mode], log=ax is rmse_ax, high=high)
     styles = ("--", "-.", ":", (0, (5, 1)))
     if len(lines_) > len(styles):
@@ -664,7 +664,7 @@ def figure(study: Study = CARTPOLE) -> list[str]:
         ax.axis("off")
         ax.text(0.0, 1.0, study.legend, va="top", ha="left", fontsize=8.5, wrap=True, transform=ax.transAxes)
     fig.suptitle(f"{study.title}\nmean over n training seeds, band = 95 % t-interval over seeds (clipped at "
-                 "0, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
+                 "0, at the 4 episodes, at 100 % and at 5 % of the mean on the log axis)")  # fmt: skip
     fig.tight_layout()
     path = FIGURES / f"{study.prefix}.png"
     fig.savefig(path, dpi=110)
