@@ -78,13 +78,15 @@ FIGURES = ROOT / "docs" / "figures"
 COMMON = ["--algo", "ppo", "--mode", "reference", "--seed", "0", "--n-envs", "1", "--vec", "dummy",
           "--torch-threads", "1", "--max-minutes", "25", "--eval-every", "20000",
           "--no-progress"]  # fmt: skip
+WALK_ENV = "pdqp_gym/Biped5WalkResidual-v0"
+"""The residual view the walk runs train on (and the learning-curve lines of :func:`figure` run on)."""
 RUNS = {
-    "residual_ppo_walk": ("walk", ["--env", "pdqp_gym/Biped5WalkResidual-v0", "--steps", "200000"]),
+    "residual_ppo_walk": ("walk", ["--env", WALK_ENV, "--steps", "200000"]),
     "residual_ppo_step_v2": ("step", ["--env", "pdqp_gym/Biped5StepResidual-v1", "--steps", "100000"]),
-    "residual_ppo_walk_long": ("walk", ["--env", "pdqp_gym/Biped5WalkResidual-v0", "--steps", "600000",
+    "residual_ppo_walk_long": ("walk", ["--env", WALK_ENV, "--steps", "600000",
                                         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "35"]),
     **{f"residual_ppo_walk_long_seed{seed}": ("walk", [
-        "--env", "pdqp_gym/Biped5WalkResidual-v0", "--seed", str(seed), "--steps", "552960",
+        "--env", WALK_ENV, "--seed", str(seed), "--steps", "552960",
         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150"]) for seed in (1, 2)},
 }  # fmt: skip
 """name -> (task, the flags that differ from :data:`COMMON`; they come after it, so they override it)."""
@@ -281,13 +283,18 @@ def evaluate(runs_dir: Path, only: list[str] | None) -> None:
             [r for name in fresh for r in fresh[name]] + kept_rows(task, fresh),
             key=lambda r: order.index(r["controller"]),
         )  # stable: each run's cases in order
-        tmp = path.with_suffix(".csv.tmp")  # a crash while writing leaves the old CSV whole
-        with tmp.open("w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-        tmp.replace(path)
+        write_csv(path, rows, list(rows[0]))
         report(task, runs_dir)
+
+
+def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
+    """``rows`` to ``path`` whole or not at all (a crash while writing leaves the old file)."""
+    from pdqp_gym._atomic import replacing
+
+    with replacing(path) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
 
 
 def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
@@ -398,7 +405,7 @@ def figure() -> Path:
         return np.array([[next(r[key] for r in c if r["timesteps"] == t) for t in grid] + [c[-1][key]]
                          for c in curves.values()])  # fmt: skip
 
-    lines = pm.curve_line_rows(RUNS["residual_ppo_walk_long"][1][1], ("mf_pdqp", "mb_pdqp"))
+    lines = pm.curve_line_rows(WALK_ENV, ("mf_pdqp", "mb_pdqp"))
     panels = [("rmse_mean", "output RMSE [rad], mean of 4 episodes", True, math.inf),
               ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
               ("limit_hit_steps", "limit joint-steps (Σ over 4 episodes)", True, math.inf)]  # fmt: skip
@@ -506,12 +513,7 @@ def training_record(task: str, runs_dir: Path) -> str:
                       "training_episodes": len(lengths),
                       "mean_episode_length": f"{np.mean(lengths) if lengths else math.nan:.1f}"}  # fmt: skip
     ordered = [rows[n] for n in RUNS if n in rows] + [r for n, r in rows.items() if n not in RUNS]
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=TRAINING_FIELDS)
-        writer.writeheader()
-        writer.writerows(ordered)
-    tmp.replace(path)
+    write_csv(path, ordered, TRAINING_FIELDS)
     lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
              "episodes | mean episode length [agent steps] |", "|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in ordered:

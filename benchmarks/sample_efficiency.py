@@ -98,6 +98,8 @@ CARTPOLE_MODES = {
     "io_residual": ["--mode", "io_residual"],
 }
 """Mode name -> the flags that differ from a study's common flags (round two's runs)."""
+ROBOT_MODES = {m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")}
+"""The biped's and the arm's modes (the arm's PPO study adds ``raw_clfreward``)."""
 QP_MODES = ("reference", "clf")
 """Modes whose applied input is a QP's solution (the QP-filtered agents); ``io_residual`` clips IO
 linearisation and ``raw`` clips the policy's torque."""
@@ -172,7 +174,7 @@ STUDIES = {
     ),
     "biped": Study(
         name="biped", env_id="pdqp_gym/Biped5StepResidual-v1", algo="ppo",
-        modes={m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")}, seeds=(1, 2, 0),
+        modes=ROBOT_MODES, seeds=(1, 2, 0),
         eval_every=20_000, checkpoints=(20_000, 60_000), max_minutes=40.0,
         lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Biped, one honest step (Biped5StepResidual-v1), PPO, mass scale ~ U(1, 3)", contact=True,
@@ -189,8 +191,7 @@ STUDIES = {
     ),
     "arm": Study(
         name="arm", env_id="pdqp_gym/ArmTrackResidual-v0", algo="ppo",
-        modes={**{m: ["--mode", m] for m in ("reference", "raw", "clf", "io_residual")},
-               "raw_clfreward": CARTPOLE_MODES["raw_clfreward"]}, seeds=(1, 2, 0),
+        modes={**ROBOT_MODES, "raw_clfreward": CARTPOLE_MODES["raw_clfreward"]}, seeds=(1, 2, 0),
         eval_every=10_000, checkpoints=(20_000, 50_000), max_minutes=40.0,
         lines=("mf_pdqp", "mb_pdqp", "io_qp", "io_linearization"), round_two={},
         title="Arm, 7-DOF Panda (ArmTrackResidual-v0), PPO, payload ~ U(0, 3) kg", rmse_unit="rad",
@@ -200,7 +201,7 @@ STUDIES = {
 }  # fmt: skip
 STUDIES["arm_sac"] = Study(
     **{**vars(STUDIES["arm"]), "name": "arm_sac", "algo": "sac", "seeds": (0, 1, 2),
-       "modes": {m: STUDIES["arm"].modes[m] for m in ("reference", "raw", "clf", "io_residual")},
+       "modes": ROBOT_MODES,
        "title": "Arm, 7-DOF Panda (ArmTrackResidual-v0), SAC, payload ~ U(0, 3) kg"},
 )  # fmt: skip
 
@@ -803,16 +804,17 @@ def kept_heldout(path: Path, rows: list[dict], study: Study, key: str = "mass_sc
     if not kept:
         return []
 
-    def episodes(group: list[dict]) -> dict:  # case -> outcome, as text both ways (NaN equal to NaN)
-        return {(r["controller"], r["split"], repr(float(r[key])), str(r["seed"])):
-                (repr(float(r["rmse"])), int(r["limit_hits"])) for r in group
-                if int(r["training_seed"]) == -1}  # fmt: skip
+    def episodes(group: list[dict]) -> dict:  # controller -> case -> outcome, as text (NaN equal to NaN)
+        out: dict = {}
+        for r in group:
+            if int(r["training_seed"]) == -1:
+                case = (r["split"], repr(float(r[key])), str(r["seed"]))
+                out.setdefault(r["controller"], {})[case] = (repr(float(r["rmse"])), int(r["limit_hits"]))
+        return out
 
-    before, after = episodes(old), episodes(rows)
-    for name in dict.fromkeys(k[0] for k in after):
-        mine_before = {k: v for k, v in before.items() if k[0] == name}
-        mine_after = {k: v for k, v in after.items() if k[0] == name}
-        if mine_before != mine_after:
+    before = episodes(old)
+    for name, now in episodes(rows).items():
+        if before.get(name, {}) != now:
             raise StudyError(f"{name}'s held-out episodes differ from {path}'s (other cases or outcomes), so "
                              f"that file's rows of {sorted({k['controller'] for k in kept})} cannot join "
                              "the new ones; run heldout for every mode")  # fmt: skip
