@@ -31,6 +31,15 @@ says how many steps it took).
   count, not a time (``--max-minutes 150`` only guards against a hung run). The two train side by side.
   Seed 0's model is not on disk any more; its episodes stay in the CSV (``evaluate`` keeps the rows of a
   run whose model is absent), so the walk is reported over seeds 0, 1 and 2 (:func:`over_seeds`).
+- ``residual_ppo_walk_limitcost_seed0``, ``_seed1`` and ``_seed2``: the walk with a limit-hit cost, fixed
+  before any of the three was trained, after the walk over training seeds had missed goal (c) on limit
+  joint-steps on every seed. ``residual_ppo_walk_long_seed1``'s command (552 960 env steps, two
+  ``SubprocVecEnv`` envs, ``--max-minutes 150`` as a guard only) on seeds 0, 1 and 2, with one change: the
+  residual view's ``limit_hit_cost`` = 1 (``--env-kwargs '{"limit_hit_cost": 1.0}'``), which charges each
+  agent step the share of its joint-steps with the applied input at ±5 N·m. At weight 1 an agent step with
+  every input at its limit costs what perfect tracking pays (the tracking reward is in (0, 1] per agent
+  step): the term's own scale, chosen before training and not tuned afterwards. Goals and ship rule as for
+  the walk; all three seeds are reported, whatever they give. The three train side by side.
 
 ``evaluate`` runs, in the harness's loop (the controller at every physics step of the base env, the
 same loop as ``benchmarks/residual_agents.py``), ``mf_pdqp``, ``mb_pdqp`` and the runs on
@@ -88,6 +97,10 @@ RUNS = {
     **{f"residual_ppo_walk_long_seed{seed}": ("walk", [
         "--env", WALK_ENV, "--seed", str(seed), "--steps", "552960",
         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150"]) for seed in (1, 2)},
+    **{f"residual_ppo_walk_limitcost_seed{seed}": ("walk", [
+        "--env", WALK_ENV, "--seed", str(seed), "--steps", "552960",
+        "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150",
+        "--env-kwargs", '{"limit_hit_cost": 1.0}']) for seed in (0, 1, 2)},
 }  # fmt: skip
 """name -> (task, the flags that differ from :data:`COMMON`; they come after it, so they override it)."""
 BASE_ENVS = {"walk": "pdqp_gym/Biped5Walk-v0", "step": "pdqp_gym/Biped5Step-v2"}

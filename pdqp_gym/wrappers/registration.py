@@ -14,7 +14,8 @@ import gymnasium as gym
 from pdqp_gym.wrappers.residual import ResidualPDQP
 
 WRAPPER_KWARGS = ("mode", "policy_rate", "residual_scale", "controller", "previews", "tracking_scale",
-                  "action_rate_cost", "failure_penalty", "reward", "limit_cost")  # fmt: skip
+                  "action_rate_cost", "failure_penalty", "reward", "limit_cost",
+                  "limit_hit_cost")  # fmt: skip
 """``gym.make`` kwargs that go to :class:`ResidualPDQP`; the others go to the base env."""
 RESIDUAL_BASES = {
     "pdqp_gym/CartPoleTrackResidual-v0": "pdqp_gym/CartPoleTrack-v0",

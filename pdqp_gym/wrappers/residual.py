@@ -84,7 +84,10 @@ class ResidualPDQP(gym.Env):
     simulated motion over one physics step and λ = k0 [1/s] (α(0) of (16), the QP's own rate
     parameter). ``reward_limit`` = −``limit_cost`` × the mean over the physics steps of the
     unclipped input's excess over the limits (``ResidualLaw.excess``; 0 where a QP owns the
-    limits). ``reward_action_rate`` = −``action_rate_cost`` · mean((a −
+    limits). ``reward_limit_hits`` = −``limit_hit_cost`` × the share of the agent step's joint-steps
+    with the applied input at its limit (Σ over the physics steps of the inputs at ±u_max, over
+    physics steps × m; the count the evaluation's ``limit_hits`` sums), so it also charges the limit
+    hits of a QP that clips. ``reward_action_rate`` = −``action_rate_cost`` · mean((a −
     a_prev)²); ``reward_failure`` = −``failure_penalty`` when the episode ends without the task
     done (the cart-pole: any termination before the horizon; the biped: anything but
     ``"step_complete"``, the horizon included), else 0; ``reward_success``, when the task ends
@@ -116,6 +119,8 @@ class ResidualPDQP(gym.Env):
     - ``reward``: ``"tracking"`` (default) or ``"clf"`` (above).
     - ``limit_cost``: weight of ``reward_limit`` (default 1 in ``"io_residual"``, the input limits
       of Castañeda et al.'s learning problem; 0 otherwise).
+    - ``limit_hit_cost``: weight of ``reward_limit_hits`` (default 0). At 1, an agent step with
+      every input at its limit costs what perfect tracking pays.
     - ``previews``: look-ahead times of the reference preview [s] (default (0.02, 0.1)).
     - ``tracking_scale`` σ (default: the env class's ``error_scale``, 0.2 [m, rad] on the
       cart-pole, 0.1 rad on the biped), ``action_rate_cost`` (default 0), ``failure_penalty``
@@ -139,6 +144,7 @@ class ResidualPDQP(gym.Env):
         failure_penalty: float = 10.0,
         reward: str = "tracking",
         limit_cost: float | None = None,
+        limit_hit_cost: float = 0.0,
     ) -> None:
         base = env.unwrapped
         self.env = env
@@ -155,7 +161,8 @@ class ResidualPDQP(gym.Env):
         if limit_cost is None:
             limit_cost = 1.0 if mode == "io_residual" else 0.0
         for name, value in (("tracking_scale", tracking_scale), ("action_rate_cost", action_rate_cost),
-                            ("failure_penalty", failure_penalty), ("limit_cost", limit_cost)):  # fmt: skip
+                            ("failure_penalty", failure_penalty), ("limit_cost", limit_cost),
+                            ("limit_hit_cost", limit_hit_cost)):  # fmt: skip
             if not (math.isfinite(value) and value >= 0) or (name == "tracking_scale" and value == 0):
                 raise ValueError(f"{name} must be finite and "
                                  f"{'> 0' if name == 'tracking_scale' else '>= 0'}, "
@@ -183,6 +190,7 @@ class ResidualPDQP(gym.Env):
         self.failure_penalty = float(failure_penalty)
         self.reward_shape = reward
         self.limit_cost = float(limit_cost)
+        self.limit_hit_cost = float(limit_hit_cost)
         if reward == "clf":
             self._V_sigma = clf_scale(observer, self.tracking_scale)
             self._clf_rate = float(getattr(observer, "k0", 0.0))
@@ -235,6 +243,7 @@ class ResidualPDQP(gym.Env):
             "failure_penalty": self.failure_penalty,
             "reward": self.reward_shape,
             "limit_cost": self.limit_cost,
+            "limit_hit_cost": self.limit_hit_cost,
             "action_dim": self.action_dim,
             "success_reasons": list(self.success_reasons),
             "controller": None if ctrl is None else ctrl.parameters(),
@@ -303,6 +312,7 @@ class ResidualPDQP(gym.Env):
         reward_tracking = 0.0 if clf else acc.tracking / k
         reward_clf_value, reward_clf_decrease = acc.clf_value / k, acc.clf_decrease / k
         reward_limit = -self.limit_cost * acc.excess / k
+        reward_limit_hits = -self.limit_hit_cost * acc.hit_joints / (k * self.m)
         rate = sum((x - y) ** 2 for x, y in zip(a, self._prev_action)) / self.m
         reward_rate = -self.action_rate_cost * rate
         ended = terminated or truncated
@@ -331,12 +341,13 @@ class ResidualPDQP(gym.Env):
             reward_clf_value=reward_clf_value,
             reward_clf_decrease=reward_clf_decrease,
             reward_limit=reward_limit,
+            reward_limit_hits=reward_limit_hits,
             reward_action_rate=reward_rate,
             reward_failure=reward_failure,
             reward_success=reward_success,
         )
-        reward = (reward_tracking + reward_clf_value + reward_clf_decrease + reward_limit + reward_rate
-                  + reward_failure + reward_success)  # fmt: skip
+        reward = (reward_tracking + reward_clf_value + reward_clf_decrease + reward_limit + reward_limit_hits
+                  + reward_rate + reward_failure + reward_success)  # fmt: skip
         return obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ the CLF reward
@@ -368,12 +379,12 @@ COST_KEYS = (*TERMS, "cost")
 class AgentStep:
     """The sums over one agent step's physics steps that :meth:`ResidualPDQP.end_step` reports."""
 
-    __slots__ = ("inv_sigma2", "k", "tracking", "sq_sum", "delta_max", "hits", "active", "costs", "excess",
-                 "clf_value", "clf_decrease")  # fmt: skip
+    __slots__ = ("inv_sigma2", "k", "tracking", "sq_sum", "delta_max", "hits", "hit_joints", "active",
+                 "costs", "excess", "clf_value", "clf_decrease")  # fmt: skip
 
     def __init__(self, inv_sigma2: float) -> None:
         self.inv_sigma2 = inv_sigma2
-        self.k = self.hits = self.active = 0
+        self.k = self.hits = self.hit_joints = self.active = 0
         self.tracking = self.sq_sum = self.delta_max = 0.0
         self.costs = dict.fromkeys(COST_KEYS, 0.0)
         self.excess = self.clf_value = self.clf_decrease = 0.0  # io_residual's limit excess, the CLF reward
@@ -385,7 +396,9 @@ class AgentStep:
         self.k += 1
         self.sq_sum += e2
         self.tracking += math.exp(-e2 * self.inv_sigma2) if math.isfinite(e2) else 0.0
-        self.hits += bool(info["limit_hit"].any())
+        hit = info["limit_hit"]
+        self.hits += bool(hit.any())
+        self.hit_joints += int(hit.sum())
         self.active += bool(clf_active)
         if delta > self.delta_max or math.isnan(delta):
             self.delta_max = delta

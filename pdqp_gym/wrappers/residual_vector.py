@@ -73,11 +73,11 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
             raise ValueError("every sub-env needs the same policy_rate and control rate")
         self.lockstep = (
             first.law.mode in BATCHED_MODES and first.reward_shape != "clf" and first.limit_cost == 0
-            and getattr(first.controller, "clock", None) is None
+            and first.limit_hit_cost == 0 and getattr(first.controller, "clock", None) is None
         )  # fmt: skip
         """Whether the robots step in lockstep with one law call; else each sub-env steps on its own (the
-        ``clf`` and ``io_residual`` modes and the CLF reward keep per-step terms this loop does not, and a
-        controller on the step clock keeps one robot's clock)."""
+        ``clf`` and ``io_residual`` modes, the CLF reward and the limit-hit cost keep per-step terms this loop
+        does not, and a controller on the step clock keeps one robot's clock)."""
 
     def _step_rows(self, rows: list[int], actions: np.ndarray) -> list[Step]:
         if not rows:

@@ -203,13 +203,52 @@ def test_reward_terms_sum_to_the_reward_and_track_the_error(make):
     for a in ([0, 0], [1, 1], [-1, 0.5]):
         _, reward, _, _, info = env.step(np.array(a, dtype=np.float32))
         terms = [v for k, v in info.items() if k.startswith("reward_")]
-        assert reward == pytest.approx(sum(terms), abs=1e-12) and len(terms) == 7
+        assert reward == pytest.approx(sum(terms), abs=1e-12) and len(terms) == 8
         assert 0.0 < info["reward_tracking"] <= 1.0
         assert "base_reward_tracking" in info  # the base env's terms are kept, renamed
         # sq_error_sum covers every physics step of the agent step, the last one included.
         assert info["sq_error_sum"] >= float(info["error"] @ info["error"])
         expected = math.exp(-float(info["error"] @ info["error"]) / 0.2**2)
         assert info["reward_tracking"] == pytest.approx(expected, abs=0.05)
+
+
+def test_limit_hit_cost_charges_the_share_of_joint_steps_at_the_limit(make_env):
+    """reward_limit_hits = −limit_hit_cost × Σ (inputs at ±u_max) / (physics steps × m), counted from the
+    base env's own limit_hit flags at every physics step; 0 by default, and a negative weight is refused."""
+    walk = "pdqp_gym/Biped5WalkResidual-v0"
+    env = make_env(walk, limit_hit_cost=0.5, mass_scale=2.5).unwrapped
+    flags = []
+    base_step = env.env.step
+
+    def recording_step(u):
+        out = base_step(u)
+        flags.append(out[4]["limit_hit"].copy())
+        return out
+
+    env.env.step = recording_step
+    env.reset(seed=3)
+    charged = []
+    for _ in range(25):
+        _, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
+        step_flags = np.array(flags[-info["substeps"] :])
+        assert step_flags.shape == (info["substeps"], 4)
+        expected = -0.5 * step_flags.sum() / step_flags.size
+        assert info["reward_limit_hits"] == pytest.approx(expected, abs=1e-12)
+        terms = [v for k, v in info.items() if k.startswith("reward_")]
+        assert reward == pytest.approx(sum(terms), abs=1e-12)
+        charged.append(info["reward_limit_hits"])
+        if terminated or truncated:
+            break
+    assert min(charged) < -0.1  # the heavy robot's PD-QP sits at its limits: the term is not vacuous
+    assert env.config()["limit_hit_cost"] == 0.5
+    plain = make_env(walk, mass_scale=2.5).unwrapped
+    plain.reset(seed=3)
+    assert plain.limit_hit_cost == 0.0
+    assert plain.step(np.zeros(4, dtype=np.float32))[4]["reward_limit_hits"] == 0.0
+    with pytest.raises(ValueError, match="limit_hit_cost must be finite and >= 0"):
+        make_env(walk, limit_hit_cost=-1.0)
+    with pytest.raises(ValueError, match="limit_hit_cost must be finite and >= 0"):
+        make_env(walk, limit_hit_cost=float("nan"))
 
 
 def test_mass_scale_is_drawn_from_1_to_3_by_default(make):

@@ -16,6 +16,7 @@ ID = "pdqp_gym/CartPoleTrackResidual-v0"
         ({"mode": "clf"}, False),
         ({"mode": "io_residual"}, False),
         ({"reward": "clf", "mode": "raw"}, False),
+        ({"limit_hit_cost": 1.0}, False),
         ({"mode": "reference"}, True),
     ],  # fmt: skip
 )
