@@ -345,49 +345,69 @@ def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
     return kept
 
 
-WALK_SEEDS = {0: "residual_ppo_walk_long", **{s: f"residual_ppo_walk_long_seed{s}" for s in (1, 2)}}
-"""Training seed -> run: the walk over training seeds (module docstring)."""
+WALK_SEEDS = {
+    "tracking": {0: "residual_ppo_walk_long", **{s: f"residual_ppo_walk_long_seed{s}" for s in (1, 2)}},
+    "limit-hit cost 1": {s: f"residual_ppo_walk_limitcost_seed{s}" for s in (0, 1, 2)},
+}
+"""Reward -> training seed -> run: the walks over training seeds (module docstring)."""
 
 
 def over_seeds(summary: list[dict]) -> str:
-    """The walk over training seeds (:data:`WALK_SEEDS`): each seed's row of :func:`summarize` and, per
-    split, the mean ± 95 % CI (Student t) over the seeds of the per-seed numbers, and on how many seeds
-    each goal is met. Empty if fewer than two of the seeds were evaluated on the test split."""
+    """The walks over training seeds (:data:`WALK_SEEDS`), one block per reward: each seed's row of
+    :func:`summarize` and, per split, the mean ± 95 % CI (Student t) over the seeds of the per-seed numbers,
+    and on how many seeds each goal is met. A reward (or split) with fewer than two seeds evaluated on it
+    has no block; with none, the text is empty."""
     keyed = {(s["controller"], s["split"]): s for s in summary}
-    lines = ["| training seed | split | walked 20 | steps mean | per-step output RMSE [rad] | vs mf_pdqp | "
-             "contact violations | limit joint-steps | (a) | (b) | (c) |", "|" + "---|" * 11]  # fmt: skip
-    splits = {split: [(seed, keyed[(name, split)]) for seed, name in WALK_SEEDS.items()
+    lines = [
+        "| reward | training seed | split | walked 20 | steps mean | per-step output RMSE [rad] | "
+        "vs mf_pdqp | contact violations | limit joint-steps | (a) | (b) | (c) |",
+        "|" + "---|" * 12,
+    ]
+    header = len(lines)
+    for reward, seeds in WALK_SEEDS.items():
+        lines += _seed_block(reward, seeds, keyed)
+    return "\n".join(lines) if len(lines) > header else ""
+
+
+GOALS = ("goal_a", "goal_b", "goal_c")
+
+
+def _seed_block(reward: str, seeds: dict[int, str], keyed: dict) -> list[str]:
+    """:func:`over_seeds`' rows of one reward."""
+    lines = []
+    splits = {split: [(seed, keyed[(name, split)]) for seed, name in seeds.items()
                       if (name, split) in keyed] for split in ("test", "outside")}  # fmt: skip
     if len(splits["test"]) < 2:
-        return ""
+        return []
     for split, mine in splits.items():
         if len(mine) < 2:
             continue
         for seed, r in mine:
-            lines.append(f"| {seed} | {split} | {r['successes']}/{r['episodes']} | {r['steps_mean']:.1f} | "
-                         f"{r['step_rmse_mean']:.4f} | {100 * r['step_rmse_change']:+.1f} % | "
-                         f"{r['contact_violations']} | {r['limit_hits']} | "
-                         + " | ".join("met" if r[g] else "missed" for g in ("goal_a", "goal_b", "goal_c"))
-                         + " |")  # fmt: skip
+            cells = [reward, seed, split, f"{r['successes']}/{r['episodes']}", f"{r['steps_mean']:.1f}",
+                     f"{r['step_rmse_mean']:.4f}", f"{100 * r['step_rmse_change']:+.1f} %",
+                     r["contact_violations"], r["limit_hits"],
+                     *("met" if r[g] else "missed" for g in GOALS)]  # fmt: skip
+            lines.append("| " + " | ".join(map(str, cells)) + " |")
 
         def cell(key: str, fmt: str, scale: float = 1.0) -> str:
             v = scale * np.array([r[key] for _, r in mine], dtype=float)
             return f"{v.mean():{fmt}} ± {ra.ci95(v):{fmt.lstrip('+')}}"
 
-        lines.append(f"| mean ± 95 % CI (n = {len(mine)}) | {split} | {cell('successes', '.1f')} | "
-                     f"{cell('steps_mean', '.1f')} | {cell('step_rmse_mean', '.4f')} | "
-                     f"{cell('step_rmse_change', '+.1f', 100)} % | {cell('contact_violations', '.0f')} | "
-                     f"{cell('limit_hits', '.0f')} | "
-                     + " | ".join(f"{sum(r[g] for _, r in mine)}/{len(mine)} seeds"
-                                  for g in ("goal_a", "goal_b", "goal_c")) + " |")  # fmt: skip
-    return "\n".join(lines)
+        cells = [reward, f"mean ± 95 % CI (n = {len(mine)})", split, cell("successes", ".1f"),
+                 cell("steps_mean", ".1f"), cell("step_rmse_mean", ".4f"),
+                 f"{cell('step_rmse_change', '+.1f', 100)} %", cell("contact_violations", ".0f"),
+                 cell("limit_hits", ".0f"),
+                 *(f"{sum(r[g] for _, r in mine)}/{len(mine)} seeds" for g in GOALS)]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
-def walk_curves() -> dict[int, list[dict]]:
+def walk_curves(reward: str) -> dict[int, list[dict]]:
     """Training seed -> the learning curve ``report`` copied to ``docs/figures/biped_agents_<run>_curve.csv``
-    (the points every 20 000 env steps on the curve seeds 9000–9003, and the final model's)."""
+    (the points every 20 000 env steps on the curve seeds 9000–9003, and the final model's), for the walks
+    with ``reward`` (:data:`WALK_SEEDS`)."""
     out = {}
-    for seed, name in WALK_SEEDS.items():
+    for seed, name in WALK_SEEDS[reward].items():
         path = FIGURES / f"biped_agents_{name}_curve.csv"
         if path.is_file():
             with path.open() as f:
@@ -396,9 +416,10 @@ def walk_curves() -> dict[int, list[dict]]:
 
 
 def figure() -> Path:
-    """``docs/figures/biped_agents_walk_seeds.png``: the walk's learning curves over the training seeds
-    (mean and 95 % band), with ``mf_pdqp`` and ``mb_pdqp`` alone on the same curve seeds as lines. Each
-    run's last point is its final model; they are drawn at the largest final step count."""
+    """``docs/figures/biped_agents_walk_seeds.png``: the walks' learning curves over the training seeds, one
+    mean and 95 % band per reward of :data:`WALK_SEEDS` with at least two curves, with ``mf_pdqp`` and
+    ``mb_pdqp`` alone on the same curve seeds as lines. Each run's last point is its final model; they are
+    drawn at the largest final step count of their reward."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -406,25 +427,28 @@ def figure() -> Path:
     import published_modes as pm
     import sample_efficiency as se
 
-    curves = walk_curves()
-    if len(curves) < 2:
-        raise SystemExit(f"figure: {len(curves)} of the walk's training seeds have a curve; run `report`")
-    final = max(int(c[-1]["timesteps"]) for c in curves.values())
-    grid = sorted(set.intersection(*[{int(r["timesteps"]) for r in c[:-1] if r["timesteps"] % 20_000 == 0}
-                                     for c in curves.values()]))  # fmt: skip
-    x = np.array([*grid, final])
-
-    def column(key: str) -> np.ndarray:
-        return np.array([[next(r[key] for r in c if r["timesteps"] == t) for t in grid] + [c[-1][key]]
-                         for c in curves.values()])  # fmt: skip
-
+    families = {reward: c for reward in WALK_SEEDS if len(c := walk_curves(reward)) >= 2}
+    if not families:
+        raise SystemExit("figure: no reward has the curves of two training seeds; run `report`")
     lines = pm.curve_line_rows(WALK_ENV, ("mf_pdqp", "mb_pdqp"))
     panels = [("rmse_mean", "output RMSE [rad], mean of 4 episodes", True, math.inf),
               ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
               ("limit_hit_steps", "limit joint-steps (Σ over 4 episodes)", True, math.inf)]  # fmt: skip
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
-    for ax, (key, label, log, high) in zip(axes, panels):
-        se._band(ax, x, column(key), "reference on mf_pdqp", "C0", log=log, high=high)
+    for color, (reward, curves) in zip(("C0", "C1"), families.items()):
+        final = max(int(c[-1]["timesteps"]) for c in curves.values())
+        grid = sorted(set.intersection(*[{int(r["timesteps"]) for r in c[:-1] if r["timesteps"] % 20_000 == 0}
+                                         for c in curves.values()]))  # fmt: skip
+        x = np.array([*grid, final])
+
+        def column(key: str, curves=curves, grid=grid) -> np.ndarray:
+            return np.array([[next(r[key] for r in c if r["timesteps"] == t) for t in grid] + [c[-1][key]]
+                             for c in curves.values()])  # fmt: skip
+
+        for ax, (key, _, log, high) in zip(axes, panels):
+            se._band(ax, x, column(key), f"{reward} (seeds {', '.join(map(str, curves))})", color, log=log,
+                     high=high)  # fmt: skip
+    for ax, (key, label, log, _) in zip(axes, panels):
         for color, name in (("C3", "mf_pdqp"), ("C2", "mb_pdqp")):
             ax.axhline(lines[name][key], color=color, ls="--", lw=1.2, label=f"{name} alone")
         ax.set_xlabel("env steps (agent steps at 50 Hz)")
@@ -433,7 +457,7 @@ def figure() -> Path:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"Biped5WalkResidual-v0, PPO over training seeds {sorted(curves)}: curve seeds "
+    fig.suptitle("Biped5WalkResidual-v0, PPO (reference mode) over training seeds, by reward: curve seeds "
                  "9000–9003, mass scale ~ U(1, 3)\nmean and 95 % band; the last point is each run's final "
                  "model", fontsize=10)  # fmt: skip
     fig.tight_layout()

@@ -55,21 +55,36 @@ def test_the_walk_over_training_seeds():
     seeds each goal is met; with one seed evaluated there is no table."""
     text = ba.over_seeds(ba.summarize(fabricated(WALKS)))
     # seed 1: 20 steps like mb_pdqp, −50 % RMSE, 2·120 = 240 limit joint-steps > mf_pdqp's 200: (c) missed
-    assert "| 1 | test | 2/2 | 20.0 | 0.0500 | -50.0 % | 20 | 240 | met | met | missed |" in text
+    assert "| tracking | 1 | test | 2/2 | 20.0 | 0.0500 | -50.0 % | 20 | 240 | met | met | missed |" in text
     # seed 2: 4 steps where mb_pdqp walks 20: (a) missed; −40 % RMSE: (b) met; 120 ≤ 200, 20 ≤ 20: (c) met
-    assert "| 2 | test | 0/2 | 4.0 | 0.0600 | -40.0 % | 20 | 120 | missed | met | met |" in text
+    assert "| tracking | 2 | test | 0/2 | 4.0 | 0.0600 | -40.0 % | 20 | 120 | missed | met | met |" in text
     steps = np.array([20.0, 20.0, 4.0])
     hits = np.array([180.0, 240.0, 120.0])
     cell = f"{steps.mean():.1f} ± {T975_2 * steps.std(ddof=1) / np.sqrt(3):.1f}"
     hits_cell = f"{hits.mean():.0f} ± {T975_2 * hits.std(ddof=1) / np.sqrt(3):.0f}"
-    row = next(line for line in text.splitlines() if line.startswith("| mean ± 95 % CI (n = 3) | test"))
+    row = next(
+        line for line in text.splitlines() if line.startswith("| tracking | mean ± 95 % CI (n = 3) | test")
+    )
     assert f"| {cell} |" in row and f"| {hits_cell} |" in row
     assert row.endswith("| 2/3 seeds | 3/3 seeds | 2/3 seeds |")
     test_only = [r for r in fabricated(WALKS) if r["split"] == "test" or not r["controller"].endswith("d2")]
     two = ba.over_seeds(ba.summarize(test_only))  # outside: seed 2 absent, seeds 0 and 1 still summarised
-    assert "| mean ± 95 % CI (n = 3) | test |" in two and "| mean ± 95 % CI (n = 2) | outside |" in two
+    assert "| tracking | mean ± 95 % CI (n = 3) | test |" in two
+    assert "| tracking | mean ± 95 % CI (n = 2) | outside |" in two
     one = {k: v for k, v in WALKS.items() if not k.endswith(("seed1", "seed2"))}
     assert ba.over_seeds(ba.summarize(fabricated(one))) == ""
+    assert "limit-hit cost 1" not in text  # no run of that reward evaluated: no block
+    # The limit-hit-cost walks get their own block beside the tracking reward's, from their own seeds only.
+    costly = {**WALKS, "residual_ppo_walk_limitcost_seed0": (20, 80, 0.03),
+              "residual_ppo_walk_limitcost_seed2": (20, 70, 0.05)}  # fmt: skip
+    both = ba.over_seeds(ba.summarize(fabricated(costly)))
+    assert (
+        "| limit-hit cost 1 | 0 | test | 2/2 | 20.0 | 0.0300 | -70.0 % | 20 | 160 | met | met | met |" in both
+    )
+    row = next(line for line in both.splitlines() if line.startswith("| limit-hit cost 1 | mean ± 95 % CI"))
+    assert row.startswith("| limit-hit cost 1 | mean ± 95 % CI (n = 2) | test | 2.0 ± 0.0 | 20.0 ± 0.0 |")
+    assert row.endswith("| 2/2 seeds | 2/2 seeds | 2/2 seeds |")
+    assert both.count("| tracking | mean ± 95 % CI (n = 3) | test |") == 1
 
 
 def _write_episodes(path: Path, rows: list[dict]) -> None:
