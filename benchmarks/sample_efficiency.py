@@ -5,6 +5,7 @@ biped's honest step (PPO) and the 7-DOF arm (PPO).
     python benchmarks/sample_efficiency.py evaluate [--study S]  # curves, training-safety totals, tables
     python benchmarks/sample_efficiency.py figure [--study S]    # docs/figures/sample_efficiency_<S>.png
     python benchmarks/sample_efficiency.py heldout --study biped  # the final models on the 30 test seeds
+    python benchmarks/sample_efficiency.py heldout-report [--study S]  # its tables again, from the CSV
 
 The studies (:data:`STUDIES`; ``--study``, default ``cartpole``), each a protocol fixed before any of its
 results was looked at:
@@ -490,7 +491,10 @@ def _training_grid(totals: list[dict]) -> list[dict]:
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
+    """``rows`` to ``path`` whole or not at all (a crash while writing leaves the old file)."""
+    from pdqp_gym._atomic import replacing
+
+    with replacing(path) as tmp, tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
@@ -719,6 +723,12 @@ ARM_COLUMNS = [
 """The arm's: most of its failed episodes end within 0.2 s, so an RMSE over one is of a fraction of a second
 and is averaged over the completed episodes only (— where none completed)."""
 HELDOUT_COLUMNS = {"biped": BIPED_COLUMNS, "cartpole": CARTPOLE_COLUMNS, "arm": ARM_COLUMNS}
+HELDOUT_SUCCESS = {
+    "biped": lambda r: int(r["steps"]) > 0,
+    "cartpole": lambda r: _true(r["success"]),
+    "arm": lambda r: _true(r["env_success"]),
+}
+"""Whether a held-out episode did its task: an honest step, the whole horizon, a completed arm episode."""
 
 
 def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=None,
@@ -784,9 +794,29 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     order = [*study.heldout_controllers, *study.modes]
     rows.sort(key=lambda r: order.index(r["controller"]))  # stable: each one's cases stay in order
     _write_csv(path, rows)
-    text = heldout_summary(rows, HELDOUT_COLUMNS[study.split])
+    heldout_report(study)
+
+
+def heldout_report(study: Study) -> str:
+    """Write ``..._heldout.md`` from ``..._heldout.csv`` (no episode runs again), print it and return it:
+    :func:`heldout_summary`, then :func:`heldout_per_seed`."""
+    path = FIGURES / f"{study.prefix}_heldout.csv"
+    if not path.is_file():
+        raise StudyError(f"{path} does not exist; run `heldout --study {study.name}` first")
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    columns = HELDOUT_COLUMNS[study.split]
+    text = heldout_summary(rows, columns)
+    per_seed = heldout_per_seed(rows, columns)
+    if per_seed:
+        text += "\n\nPer training seed (the values the intervals above are over):\n\n" + per_seed
+    key = ra.AXIS["panda"] if study.split == "arm" else "mass_scale"
+    missed = missed_by_every_seed(rows, HELDOUT_SUCCESS[study.split], key)
+    if missed:
+        text += "\n\nTest cases that every training seed of a mode misses (" + key + ", seed):\n\n" + missed
     (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
     print(text)
+    return text
 
 
 def kept_heldout(path: Path, rows: list[dict], study: Study, key: str = "mass_scale") -> list[dict]:
@@ -862,9 +892,54 @@ def heldout_summary(rows: list[dict], columns=BIPED_COLUMNS) -> str:
     return "\n".join(head)
 
 
+def heldout_per_seed(rows: list[dict], columns=BIPED_COLUMNS) -> str:
+    """Markdown: each learned mode's ``columns`` per training seed and split, one row each (empty when the
+    rows hold controllers only)."""
+    head = ["| controller | training seed | split | episodes | " + " | ".join(c[0] for c in columns) + " |",
+            "|" + "---|" * (4 + len(columns))]  # fmt: skip
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        for split in ("test", "outside"):
+            mine = [r for r in rows if r["controller"] == name and r["split"] == split]
+            for seed in sorted({int(r["training_seed"]) for r in mine} - {-1}):
+                group = [r for r in mine if int(r["training_seed"]) == seed]
+                cells = [_one(fn(group), one) for _, fn, _, one in columns]
+                head.append(f"| {name} | {seed} | {split} | {len(group)} | " + " | ".join(cells) + " |")
+    return "\n".join(head) if len(head) > 2 else ""
+
+
+LISTED = 10
+"""Up to this many cases :func:`missed_by_every_seed` names one by one."""
+
+
+def missed_by_every_seed(rows: list[dict], success, key: str) -> str:
+    """Markdown list: per learned mode that some test case defeats on every training seed, how many, and
+    when they are at most :data:`LISTED` those cases (``key`` and seed, by ``key``) with the controllers,
+    and the modes on every one of their seeds, that do the task there; empty if there are none."""
+    test = [r for r in rows if r["split"] == "test"]
+    cases = {}  # case -> controller -> [success per training seed]
+    for r in test:
+        case = (float(r[key]), int(r["seed"]))
+        cases.setdefault(case, {}).setdefault(r["controller"], []).append(success(r))
+    lines = []
+    for name in dict.fromkeys(r["controller"] for r in test if int(r["training_seed"]) >= 0):
+        lost = sorted(c for c, by in cases.items() if name in by and not any(by[name]))
+        total = sum(name in by for by in cases.values())
+        if not lost:
+            continue
+        line = f"- {name}: {len(lost)} of {total}"
+        if len(lost) <= LISTED:
+            cells = []
+            for value, seed in lost:
+                done = [n for n, ok in cases[(value, seed)].items() if all(ok) and n != name]
+                cells.append(f"{value:.2f} ({seed}; done by {', '.join(done) or 'none'})")
+            line += ": " + ", ".join(cells)
+        lines.append(line)
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate", "figure", "heldout"))
+    parser.add_argument("command", choices=("train", "evaluate", "figure", "heldout", "heldout-report"))
     parser.add_argument("--study", default="cartpole", choices=tuple(STUDIES), help="the protocol")
     parser.add_argument("--runs", default=None,
                         help="run folders (default runs/sample_efficiency, _sac, _biped)")  # fmt: skip
@@ -899,6 +974,8 @@ def main(argv: list[str] | None = None) -> int:
             evaluate(runs, seeds, Path(args.round_two) if args.round_two else None, study, modes)
         elif args.command == "heldout":
             heldout(runs, seeds, study, modes, Path(args.round_two) if args.round_two else None)
+        elif args.command == "heldout-report":  # the held-out tables again from the CSV, no episode rerun
+            heldout_report(study)
         else:
             figure(study)
     except StudyError as exc:

@@ -350,3 +350,35 @@ def test_heldout_keeps_the_modes_it_does_not_run_again(tmp_path, capsys):
     se._write_csv(nan, [row("mf_pdqp", -1, float("nan")), row("reference", 0, 0.03)])
     assert len(se.kept_heldout(nan, [row("mf_pdqp", -1, float("nan")), row("clf", 0, 0.01)], study, key)) == 1
     assert se.kept_heldout(tmp_path / "absent.csv", [row("clf", 0, 0.01)], study, key) == []
+
+
+def test_the_heldout_report_prints_each_training_seed_from_the_csv(tmp_path, monkeypatch, capsys):
+    """``heldout-report`` rewrites the held-out markdown from the CSV alone: the mean ± t table, then one row
+    per mode, training seed and split with the numbers that table summarises; no CSV is a clear error."""
+    study = se.STUDIES["arm"]
+    monkeypatch.setattr(se, "FIGURES", tmp_path)
+    with pytest.raises(se.StudyError, match="run `heldout --study arm` first"):
+        se.heldout_report(study)
+
+    def row(name, seed, case, ok, rmse):
+        return {"controller": name, "training_seed": seed, "split": "test", "payload_mass": 1.5,
+                "seed": case, "rmse": rmse, "t_final": 10.0 if ok else 0.2, "env_success": ok,
+                "success": ok, "limit_hits": 2}  # fmt: skip
+
+    rows = [row("mf_pdqp", -1, c, False, 0.5) for c in (10000, 10001)]
+    rows += [row("clf", 0, 10000, True, 0.03), row("clf", 0, 10001, True, 0.05)]
+    rows += [row("clf", 1, 10000, True, 0.02), row("clf", 1, 10001, False, 0.4)]
+    rows += [row("raw", s, c, False, 0.9) for s in (0, 1) for c in (10000, 10001)]
+    se._write_csv(tmp_path / f"{study.prefix}_heldout.csv", rows)
+    text = se.heldout_report(study)
+    assert (tmp_path / f"{study.prefix}_heldout.md").read_text() == text + "\n"
+    assert "| clf | 2 | test | 2 | 1.5 ± " in text  # 2 and 1 completed: the interval over the two seeds
+    assert "| clf | 0 | test | 2 | 2 | 10.00 | 0.0400 | 4 |" in text
+    assert "| clf | 1 | test | 2 | 1 | 5.10 | 0.0200 | 4 |" in text
+    assert "| mf_pdqp | -1 |" not in text and capsys.readouterr().out.strip() == text
+    assert se.heldout_per_seed([r for r in rows if r["controller"] == "mf_pdqp"], se.ARM_COLUMNS) == ""
+    # raw misses both cases on both seeds; clf does 10000 on both seeds, 10001 on one only: not listed.
+    assert "- raw: 2 of 2: 1.50 (10000; done by clf), 1.50 (10001; done by none)" in text
+    assert "- clf:" not in text
+    many = [{**r, "seed": r["seed"] + 100 * k} for k in range(6) for r in rows if r["controller"] == "raw"]
+    assert se.missed_by_every_seed(many, se.HELDOUT_SUCCESS["arm"], "payload_mass") == "- raw: 12 of 12"
