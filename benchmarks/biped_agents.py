@@ -312,37 +312,19 @@ def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
 
 def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
     """The episodes CSV's rows of the runs of ``task`` that were not evaluated again (their model is
-    absent), so they stay beside the new rows. They were compared with the controllers' episodes of that
-    earlier evaluation; if the controllers' episodes changed since, that comparison no longer holds, and
-    this raises rather than mix the two."""
+    absent), kept beside the new rows while ``mf_pdqp``'s and ``mb_pdqp``'s episodes are unchanged
+    (:func:`residual_agents.kept_episodes`)."""
     path = FIGURES / f"biped_agents_{task}_episodes.csv"
     if not path.is_file():
-        return []
-    old = read_episodes(task)
-    kept = [r for r in old if r["controller"] in RUNS and r["controller"] not in fresh]
-    if not kept:
         return []
 
     def outcome(r: dict) -> tuple:  # NaN (no step completed) written as "nan" compares equal as text
         return (r["end"], int(r["steps"]), int(r["limit_hits"]), int(r["contact_violations"]),
                 repr(float(r["step_rmse_mean"])), repr(float(r["rmse"])))  # fmt: skip
 
-    for name in CONTROLLERS:
-        before = {
-            (r["split"], r["mass_scale"], r["seed"]): outcome(r) for r in old if r["controller"] == name
-        }
-        now = {(r["split"], float(r["mass_scale"]), r["seed"]): outcome(r) for r in fresh[name]}
-        if before != now:
-            raise RuntimeError(
-                f"{name}'s episodes differ from {path}'s, so the rows kept there for "
-                f"{sorted({r['controller'] for r in kept})} (no model on disk) cannot be "
-                "compared with the new ones; retrain those runs or restore their models"
-            )
-    for name in dict.fromkeys(r["controller"] for r in kept):
-        n = sum(r["controller"] == name for r in kept)
-        print(f"{task}: kept {n} episodes of {name} from {path.name} (no model on disk; the controllers' "
-              "episodes are unchanged)")  # fmt: skip
-    return kept
+    evaluated = [r for rows in fresh.values() for r in rows]
+    case = lambda r: (r["split"], float(r["mass_scale"]), int(r["seed"]))  # noqa: E731
+    return ra.kept_episodes(path, read_episodes(task), evaluated, RUNS, case, outcome)
 
 
 WALK_SEEDS = {

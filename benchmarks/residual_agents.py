@@ -238,6 +238,39 @@ def ci95(values: np.ndarray) -> float:
     return float(stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values)))
 
 
+def kept_episodes(path: Path, old: list[dict], fresh: list[dict], runs, case, outcome,
+                  what: str = "episodes", error: type[Exception] = RuntimeError) -> list[dict]:  # fmt: skip
+    """The rows of ``old`` (an earlier evaluation's CSV at ``path``) of the ``runs`` that ``fresh`` does not
+    evaluate again (their model is gone, or a subset was asked for), so that they stay beside the new rows.
+
+    They were compared with the controllers' episodes of that earlier evaluation (the rows whose controller
+    is not one of ``runs``). If a controller's episodes changed since, case by case (``case(row)`` ->
+    ``outcome(row)``, compared as given: make NaN equal to NaN there), that comparison no longer holds, and
+    this raises ``error`` naming the controller and the runs it would mix."""
+    evaluated = {r["controller"] for r in fresh}
+    kept = [r for r in old if r["controller"] in runs and r["controller"] not in evaluated]
+    if not kept:
+        return []
+
+    def episodes(rows: list[dict]) -> dict:  # controller -> case -> outcome
+        out: dict = {}
+        for r in rows:
+            if r["controller"] not in runs:
+                out.setdefault(r["controller"], {})[case(r)] = outcome(r)
+        return out
+
+    before = episodes(old)
+    for name, now in episodes(fresh).items():
+        if before.get(name, {}) != now:
+            raise error(f"{name}'s {what} differ from {path}'s (other cases or outcomes), so the rows kept "
+                        f"there for {sorted({r['controller'] for r in kept})} cannot join the new ones; "
+                        "evaluate those runs again (retrain them if their model is gone)")  # fmt: skip
+    for name in dict.fromkeys(r["controller"] for r in kept):
+        n = sum(r["controller"] == name for r in kept)
+        print(f"kept {n} {what} of {name} from {path.name} (the controllers' episodes are unchanged)")
+    return kept
+
+
 def evaluate(robot: str, runs_dir: Path, reuse: bool = False) -> None:
     import gymnasium as gym
 

@@ -821,37 +821,17 @@ def heldout_report(study: Study) -> str:
 
 def kept_heldout(path: Path, rows: list[dict], study: Study, key: str = "mass_scale") -> list[dict]:
     """The rows of ``path`` (an earlier ``heldout``'s CSV) of the study's modes that ``rows`` does not run
-    again (``--modes`` a subset), so that evaluating some modes keeps the others. They were compared with
-    the controllers' episodes of that earlier run; if those changed (other cases, or a different RMSE or
-    limit count on one; ``key`` is the case's model-error column), the two cannot share a table and this
-    raises :class:`StudyError`."""
+    again (``--modes`` a subset), so that evaluating some modes keeps the others, while the controllers'
+    episodes (their case, with ``key`` the case's model-error column, and RMSE and limit count) are
+    unchanged (:func:`residual_agents.kept_episodes`; else :class:`StudyError`)."""
     if not path.is_file():
         return []
     with path.open(newline="") as f:
         old = list(csv.DictReader(f))
-    now = {r["controller"] for r in rows}
-    kept = [r for r in old if r["controller"] in study.modes and r["controller"] not in now]
-    if not kept:
-        return []
-
-    def episodes(group: list[dict]) -> dict:  # controller -> case -> outcome, as text (NaN equal to NaN)
-        out: dict = {}
-        for r in group:
-            if int(r["training_seed"]) == -1:
-                case = (r["split"], repr(float(r[key])), str(r["seed"]))
-                out.setdefault(r["controller"], {})[case] = (repr(float(r["rmse"])), int(r["limit_hits"]))
-        return out
-
-    before = episodes(old)
-    for name, now in episodes(rows).items():
-        if before.get(name, {}) != now:
-            raise StudyError(f"{name}'s held-out episodes differ from {path}'s (other cases or outcomes), so "
-                             f"that file's rows of {sorted({k['controller'] for k in kept})} cannot join "
-                             "the new ones; run heldout for every mode")  # fmt: skip
-    for name in dict.fromkeys(r["controller"] for r in kept):
-        n = sum(r["controller"] == name for r in kept)
-        print(f"kept {n} held-out episodes of {name} from {path.name}")
-    return kept
+    return ra.kept_episodes(path, old, rows, study.modes,
+                            lambda r: (r["split"], repr(float(r[key])), str(r["seed"])),
+                            lambda r: (repr(float(r["rmse"])), int(r["limit_hits"])),
+                            what="held-out episodes", error=StudyError)  # fmt: skip
 
 
 def paired(rows: list[dict]) -> None:
