@@ -13,9 +13,11 @@ axis                 magnitude (unit)                    the variant
 ``motor_strength``   g (fraction)                        each motor's strength U(g, 1)
 ``latency``          control steps                       the torques act that many steps late
 ``push``             Δv [m/s]                            one push at t = 0.1 s of 0.1 s with the force
-                                                         that would change the whole robot's speed by
-                                                         Δv (F = Δv M / 0.1 s, M its total mass), on the
-                                                         pole or the torso, forward or backward (seeded)
+                                                         that would change the nominal robot's speed by
+                                                         Δv (F = Δv M / 0.1 s, M the nominal model's
+                                                         total mass; at mass scale s the speed changes
+                                                         by about Δv / s), on the pole or the torso,
+                                                         forward or backward (seeded)
 ``sensor_noise``     σ_q [rad or m]                      measured q with N(0, σ_q²), q̇ with
                                                          N(0, (10 σ_q / s)²)
 ===================  ==================================  ==============================================
