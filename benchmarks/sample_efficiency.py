@@ -41,7 +41,9 @@ results was looked at:
   the arm, not a setting tuned on those results.
 - ``arm_sac``: the arm study with SAC (the cart-pole's SAC defaults above, 100 000 env steps), its four
   first modes, training seeds 0, 1, 2 (seed 0 of every mode first), the same curve seeds, lines and
-  held-out split. Fixed before any of its runs was trained.
+  held-out split. Fixed before any of its runs was trained. Its fifth mode, ``raw_clfreward`` with the
+  same SAC settings and seeds, was added after the four were evaluated and before it was trained, as on
+  the PPO arm study: the CLF-shaped plain baseline under SAC too.
 
 ``--max-minutes`` is a safety cap only (the study's ``max_minutes``); a run stopped by it is partial, and
 ``train --max-minutes M`` with a larger M resumes it.
@@ -202,7 +204,6 @@ STUDIES = {
 }  # fmt: skip
 STUDIES["arm_sac"] = Study(
     **{**vars(STUDIES["arm"]), "name": "arm_sac", "algo": "sac", "seeds": (0, 1, 2),
-       "modes": ROBOT_MODES,
        "title": "Arm, 7-DOF Panda (ArmTrackResidual-v0), SAC, payload ~ U(0, 3) kg"},
 )  # fmt: skip
 

@@ -223,7 +223,13 @@ def test_the_studies_commands(tmp_path):
     arm_sac = se.command(tmp_path, "clf", 2, study=se.STUDIES["arm_sac"])
     assert arm_sac[arm_sac.index("--algo") + 1] == "sac" and arm_sac[arm_sac.index("--mode") + 1] == "clf"
     assert arm_sac[arm_sac.index("--env") + 1] == "pdqp_gym/ArmTrackResidual-v0"
-    assert se.STUDIES["arm_sac"].seeds == (0, 1, 2) and "raw_clfreward" not in se.STUDIES["arm_sac"].modes
+    assert se.STUDIES["arm_sac"].seeds == (0, 1, 2) and list(se.STUDIES["arm_sac"].modes) == list(
+        se.STUDIES["arm"].modes
+    )
+    # the CLF-shaped plain agent under SAC: PPO's arm command but for the algorithm
+    sac_clf_reward = se.command(tmp_path, "raw_clfreward", 0, study=se.STUDIES["arm_sac"])
+    swapped = [("sac" if a == "ppo" else a) for a in clf_reward]
+    assert sac_clf_reward == swapped and sac_clf_reward[sac_clf_reward.index("--mode") + 1] == "raw"
 
 
 def test_snap_keeps_an_exact_final_point():
