@@ -7,7 +7,7 @@
     python benchmarks/biped_agents.py figure                    # the walk over training seeds (PNG)
     python benchmarks/biped_agents.py ship                      # the runs that meet their SHIP_RULE
 
-**Protocol, fixed before any result was looked at** (docs/residual_agents.md, "Round two on the honest
+**Protocol, each run fixed before it was trained** (docs/residual_agents.md, "Round two on the honest
 biped"). Runs (:data:`RUNS`): PPO with the documented defaults (``pdqp_gym.agents.algorithms``: 64×64
 MLPs, n_steps 1024, batch 256, 10 epochs, γ = 0.98, λ = 0.95, lr 3e-4, clip 0.2, log σ₀ = −1), mode
 ``reference`` on the model-free PD-QP (its documented defaults, on the step clock), seed 0, one env
@@ -417,7 +417,8 @@ def figure() -> Path:
               ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
               ("limit_hit_steps", "limit joint-steps (Σ over 4 episodes)", True, math.inf)]  # fmt: skip
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
-    for color, (reward, curves) in zip(("C0", "C1"), families.items()):
+    for i, (reward, curves) in enumerate(families.items()):
+        color = ("C0", "C1", "C4", "C5", "C6", "C7")[i % 6]  # C2 and C3: the controllers' lines
         final = max(int(c[-1]["timesteps"]) for c in curves.values())
         grid = sorted(set.intersection(*[{int(r["timesteps"]) for r in c[:-1] if r["timesteps"] % 20_000 == 0}
                                          for c in curves.values()]))  # fmt: skip

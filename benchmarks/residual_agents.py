@@ -238,15 +238,17 @@ def ci95(values: np.ndarray) -> float:
     return float(stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / math.sqrt(len(values)))
 
 
-def kept_episodes(path: Path, old: list[dict], fresh: list[dict], runs, case, outcome,
-                  what: str = "episodes", error: type[Exception] = RuntimeError) -> list[dict]:  # fmt: skip
+def kept_episodes(path: Path, old: list[dict], fresh: list[dict], runs, case, outcome, what: str = "episodes",
+                  error: type[Exception] = RuntimeError,
+                  remedy: str = "evaluate those runs again (retrain them if their model is gone)",
+                  ) -> list[dict]:  # fmt: skip
     """The rows of ``old`` (an earlier evaluation's CSV at ``path``) of the ``runs`` that ``fresh`` does not
     evaluate again (their model is gone, or a subset was asked for), so that they stay beside the new rows.
 
     They were compared with the controllers' episodes of that earlier evaluation (the rows whose controller
     is not one of ``runs``). If a controller's episodes changed since, case by case (``case(row)`` ->
     ``outcome(row)``, compared as given: make NaN equal to NaN there), that comparison no longer holds, and
-    this raises ``error`` naming the controller and the runs it would mix."""
+    this raises ``error`` naming the controller and the runs it would mix, and ending with ``remedy``."""
     evaluated = {r["controller"] for r in fresh}
     kept = [r for r in old if r["controller"] in runs and r["controller"] not in evaluated]
     if not kept:
@@ -264,7 +266,7 @@ def kept_episodes(path: Path, old: list[dict], fresh: list[dict], runs, case, ou
         if before.get(name, {}) != now:
             raise error(f"{name}'s {what} differ from {path}'s (other cases or outcomes), so the rows kept "
                         f"there for {sorted({r['controller'] for r in kept})} cannot join the new ones; "
-                        "evaluate those runs again (retrain them if their model is gone)")  # fmt: skip
+                        f"{remedy}")  # fmt: skip
     for name in dict.fromkeys(r["controller"] for r in kept):
         n = sum(r["controller"] == name for r in kept)
         print(f"kept {n} {what} of {name} from {path.name} (the controllers' episodes are unchanged)")

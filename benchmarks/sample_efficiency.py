@@ -815,7 +815,9 @@ def heldout_report(study: Study) -> str:
     missed = missed_by_every_seed(rows, HELDOUT_SUCCESS[study.split], key)
     if missed:
         text += "\n\nTest cases that every training seed of a mode misses (" + key + ", seed):\n\n" + missed
-    (FIGURES / f"{study.prefix}_heldout.md").write_text(text + "\n")
+    from pdqp_gym._atomic import write_text
+
+    write_text(FIGURES / f"{study.prefix}_heldout.md", text + "\n")
     print(text)
     return text
 
@@ -832,7 +834,8 @@ def kept_heldout(path: Path, rows: list[dict], study: Study, key: str = "mass_sc
     return ra.kept_episodes(path, old, rows, study.modes,
                             lambda r: (r["split"], repr(float(r[key])), str(r["seed"])),
                             lambda r: (repr(float(r["rmse"])), int(r["limit_hits"])),
-                            what="held-out episodes", error=StudyError)  # fmt: skip
+                            what="held-out episodes", error=StudyError,
+                            remedy="run heldout for every mode")  # fmt: skip
 
 
 def paired(rows: list[dict]) -> None:

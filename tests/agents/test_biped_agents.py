@@ -141,3 +141,21 @@ def test_the_training_record_outlives_the_run_folder(tmp_path, monkeypatch):
     assert "| residual_ppo_walk_long_seed1 | 552960 | 1750.2 | 1800 | 2.0 → 2.1 | 2 | 400.0 |" in text
     rows = list(csv.DictReader((tmp_path / "biped_agents_training.csv").open()))
     assert [r["run"] for r in rows] == ["residual_ppo_walk_long", "residual_ppo_walk_long_seed1"]
+
+
+def test_kept_episodes_compares_nan_as_nan_and_refuses_a_controller_it_did_not_see(
+    tmp_path, monkeypatch, capsys
+):
+    """An unchanged controller episode with no completed step (NaN per-step RMSE, written as "nan") keeps the
+    rows; a controller that the earlier CSV did not hold cannot vouch for them."""
+    monkeypatch.setattr(ba, "FIGURES", tmp_path)
+    old = fabricated(WALKS)
+    old = [{**r, "step_rmse_mean": float("nan")} if r["controller"] == "mf_pdqp" else r for r in old]
+    _write_episodes(tmp_path / "biped_agents_walk_episodes.csv", old)
+    fresh = {name: [r for r in old if r["controller"] == name] for name in ("mf_pdqp", "mb_pdqp")}
+    assert len(ba.kept_rows("walk", fresh)) == 12  # the three runs' 4 episodes each
+    assert "kept 4 episodes of residual_ppo_walk_long_seed2" in capsys.readouterr().out
+    without_mb = [r for r in old if r["controller"] != "mb_pdqp"]
+    _write_episodes(tmp_path / "biped_agents_walk_episodes.csv", without_mb)
+    with pytest.raises(RuntimeError, match="mb_pdqp's episodes differ .* evaluate those runs again"):
+        ba.kept_rows("walk", fresh)

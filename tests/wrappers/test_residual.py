@@ -13,6 +13,7 @@ import pdqp_gym  # noqa: F401
 from pdqp_gym import baselines
 from pdqp_gym.envs.cartpole_v0 import CartPoleTrackEnv
 from pdqp_gym.wrappers import ResidualPDQP
+from pdqp_gym.wrappers.registration import RESIDUAL_BASES
 
 ID = "pdqp_gym/CartPoleTrackResidual-v0"
 
@@ -249,6 +250,16 @@ def test_limit_hit_cost_charges_the_share_of_joint_steps_at_the_limit(make_env):
         make_env(walk, limit_hit_cost=-1.0)
     with pytest.raises(ValueError, match="limit_hit_cost must be finite and >= 0"):
         make_env(walk, limit_hit_cost=float("nan"))
+
+
+@pytest.mark.parametrize("env_id", sorted(RESIDUAL_BASES))
+def test_the_limit_hit_share_divides_by_the_inputs_the_base_env_flags(make_env, env_id):
+    """reward_limit_hits divides by physics steps × m: m is the action's length and the base env's limit_hit
+    flags' on every robot (cart-pole 2, bipeds 4, arm 7)."""
+    env = make_env(env_id, mode="torque").unwrapped
+    env.reset(seed=0)
+    info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))[4]
+    assert env.m == env.action_space.shape[0] == len(info["limit_hit"])
 
 
 def test_mass_scale_is_drawn_from_1_to_3_by_default(make):

@@ -51,3 +51,29 @@ def test_the_batched_law_refuses_the_modes_it_does_not_batch():
             law.batch(np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, law.action_dim)))
     finally:
         env.close()
+
+
+def test_the_limit_hit_cost_reaches_every_robot_of_the_vector_env():
+    """Plain torques at ±u_max (mode raw, actions ±1) sit at the limits: each robot's reward_limit_hits is
+    negative and equals its single env's."""
+    n, kwargs = 2, {"mode": "raw", "limit_hit_cost": 1.0}
+    vec = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    singles = [gym.make(ID, **kwargs) for _ in range(n)]
+    try:
+        vec.reset(seed=5)
+        for i, env in enumerate(singles):
+            env.reset(seed=5 + i)
+        charged = []
+        for step in range(5):
+            actions = np.where((np.arange(n * 2).reshape(n, 2) + step) % 2, 1.0, -1.0).astype(np.float32)
+            _, reward, _, _, info = vec.step(actions)
+            for i, env in enumerate(singles):
+                _, r, _, _, single = env.step(actions[i])
+                assert reward[i] == pytest.approx(r, abs=1e-9)
+                assert info["reward_limit_hits"][i] == pytest.approx(single["reward_limit_hits"], abs=1e-12)
+                charged.append(single["reward_limit_hits"])
+        assert max(charged) < 0
+    finally:
+        vec.close()
+        for env in singles:
+            env.close()
