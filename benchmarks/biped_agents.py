@@ -494,12 +494,31 @@ def report(task: str, runs_dir: Path) -> None:
 
 
 TRAINING_FIELDS = ["run", "task", "env_steps", "train_wall_s", "whole_run_s", "load_before", "load_after",
-                   "training_episodes", "mean_episode_length"]  # fmt: skip
+                   "training_episodes", "mean_episode_length", "failed_episodes", "limit_share_pct",
+                   "contact_violations"]  # fmt: skip
+INPUTS = 4
+"""The biped's actuated joints: the limit share's joint-steps are physics steps × 4."""
+
+
+def training_safety(out: Path) -> dict:
+    """The training episodes' safety totals of the run in ``out`` (its ``training_safety.csv``, one row per
+    training episode, written by ``pdqp-train``): episodes that failed, the share of joint-steps at a torque
+    limit [%] and the contact violations [physics steps]; empty strings for a run without that file."""
+    path = out / "training_safety.csv"
+    if not path.is_file():
+        return dict.fromkeys(("failed_episodes", "limit_share_pct", "contact_violations"), "")
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    physics = sum(int(r["physics_steps"]) for r in rows)
+    limit = sum(int(r["torque_limit_joint_steps"]) for r in rows)
+    return {"failed_episodes": sum(r["failed"] == "True" for r in rows),
+            "limit_share_pct": f"{100 * limit / (INPUTS * physics):.2f}" if physics else "",
+            "contact_violations": sum(int(r["contact_violations"]) for r in rows)}  # fmt: skip
 
 
 def training_record(task: str, runs_dir: Path) -> str:
-    """Each run's steps, wall time and load, and its training episodes from the SB3 Monitor: how many, and
-    how they ended early (not the task done: the Monitor keeps returns and lengths, not the reason).
+    """Each run's steps, wall time and load, its training episodes from the SB3 Monitor (how many, how long)
+    and their safety from its ``training_safety.csv`` (:func:`training_safety`).
 
     The rows live in ``docs/figures/biped_agents_training.csv``: a run found in ``runs_dir`` updates its
     row, a run whose folder is gone keeps the row it had."""
@@ -531,16 +550,20 @@ def training_record(task: str, runs_dir: Path) -> str:
                       "load_before": bench.get("load_before", "?"),
                       "load_after": bench.get("load_after", "?"),
                       "training_episodes": len(lengths),
-                      "mean_episode_length": f"{np.mean(lengths) if lengths else math.nan:.1f}"}  # fmt: skip
+                      "mean_episode_length": f"{np.mean(lengths) if lengths else math.nan:.1f}",
+                      **training_safety(out)}  # fmt: skip
     ordered = [rows[n] for n in RUNS if n in rows] + [r for n, r in rows.items() if n not in RUNS]
     write_csv(path, ordered, TRAINING_FIELDS)
     lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
-             "episodes | mean episode length [agent steps] |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+             "episodes | mean episode length [agent steps] | failed | at a torque limit [% of joint-steps] | "
+             "contact violations [physics steps] |", "|" + "---|" * 10]  # fmt: skip
     for r in ordered:
         if r["task"] == task:
-            lines.append(f"| {r['run']} | {r['env_steps']} | {r['train_wall_s']} | {r['whole_run_s']} | "
-                         f"{r['load_before']} → {r['load_after']} | {r['training_episodes']} | "
-                         f"{r['mean_episode_length']} |")  # fmt: skip
+            safety = (r.get(k) or "—" for k in ("failed_episodes", "limit_share_pct", "contact_violations"))
+            cells = [r["run"], r["env_steps"], r["train_wall_s"], r["whole_run_s"],
+                     f"{r['load_before']} → {r['load_after']}", r["training_episodes"],
+                     r["mean_episode_length"], *safety]  # fmt: skip
+            lines.append("| " + " | ".join(map(str, cells)) + " |")
     return "\n".join(lines)
 
 
