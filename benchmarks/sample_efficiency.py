@@ -26,6 +26,12 @@ results was looked at:
   (Choi et al.'s corrections of the CLF row of the biped's model-based PD-QP, on its output-space input)
   and ``io_residual`` (Castañeda et al.'s additive correction on IO linearisation (37) with the biped's
   documented gains K_p = ω², K_d = 2ω, ω = 100 rad/s), training seeds 1, 2, 0.
+- ``biped_sac``: the biped study with SAC (the cart-pole's SAC defaults above, 100 000 env steps, one env),
+  training seeds 0, 1, 2, the same modes, curve seeds, lines and held-out split, ``--max-minutes 60`` as a
+  guard. Fixed before any of its runs was trained. A SAC run on the biped takes about 15 minutes of one
+  core, so the modes train in the order of the issue's question: ``reference`` and ``clf`` first (seed 0 of
+  each, then 1, then 2), then ``raw``, then ``io_residual``, as far as the session's time allows; a mode
+  whose three seeds did not all finish is reported as not done, not from fewer seeds.
 - ``arm``: the 7-DOF Panda, ``pdqp_gym/ArmTrackResidual-v0`` (``ArmTrack-v0``'s 10 s tracking task under a
   residual view, payload ~ U(0, 3) kg at each reset, inertia nominal), PPO with the documented defaults,
   100 000 env steps, one env, learning-curve points every 10 000 env steps, the biped's four modes
@@ -202,6 +208,12 @@ STUDIES = {
         failure="not completed: a limit, or > 0.3 rad off at 10 s", split="arm", inputs=7,
     ),
 }  # fmt: skip
+STUDIES["biped_sac"] = Study(
+    **{**vars(STUDIES["biped"]), "name": "biped_sac", "algo": "sac", "seeds": (0, 1, 2), "max_minutes": 60.0,
+       "title": "Biped, one honest step (Biped5StepResidual-v1), SAC, mass scale ~ U(1, 3)",
+       "legend": STUDIES["biped"].legend.replace("PPO, 100 352 env steps", "SAC, 100 000 env steps")
+       .replace("raw: plain PPO", "raw: plain SAC")},
+)  # fmt: skip
 STUDIES["arm_sac"] = Study(
     **{**vars(STUDIES["arm"]), "name": "arm_sac", "algo": "sac", "seeds": (0, 1, 2),
        "title": "Arm, 7-DOF Panda (ArmTrackResidual-v0), SAC, payload ~ U(0, 3) kg"},

@@ -226,6 +226,17 @@ def test_the_studies_commands(tmp_path):
     assert se.STUDIES["arm_sac"].seeds == (0, 1, 2) and list(se.STUDIES["arm_sac"].modes) == list(
         se.STUDIES["arm"].modes
     )
+    # SAC on the biped: the PPO biped study's command but for the algorithm and a 60-minute guard
+    biped_sac = se.command(tmp_path, "clf", 0, study=se.STUDIES["biped_sac"])
+    biped_ppo = se.command(tmp_path, "clf", 0, study=se.STUDIES["biped"])
+    minutes = biped_ppo.index("--max-minutes") + 1
+    assert biped_sac == [{"ppo": "sac", "40": "60"}.get(a, a) if i in (4, minutes) else a
+                         for i, a in enumerate(biped_ppo)]  # fmt: skip
+    assert biped_ppo[4] == "ppo" and se.STUDIES["biped_sac"].seeds == (0, 1, 2)
+    assert (
+        "SAC, 100 000 env steps" in se.STUDIES["biped_sac"].legend
+        and "PPO" not in se.STUDIES["biped_sac"].legend
+    )
     # the CLF-shaped plain agent under SAC: PPO's arm command but for the algorithm
     sac_clf_reward = se.command(tmp_path, "raw_clfreward", 0, study=se.STUDIES["arm_sac"])
     swapped = [("sac" if a == "ppo" else a) for a in clf_reward]
