@@ -415,7 +415,8 @@ def figure() -> Path:
     lines = pm.curve_line_rows(WALK_ENV, ("mf_pdqp", "mb_pdqp"))
     panels = [("rmse_mean", "output RMSE [rad], mean of 4 episodes", True, math.inf),
               ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
-              ("limit_hit_steps", "limit joint-steps (Σ over 4 episodes)", True, math.inf)]  # fmt: skip
+              ("limit_hit_steps", "physics steps at a limit (any input; Σ over 4 episodes)", True,
+               math.inf)]  # fmt: skip
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
     for i, (reward, curves) in enumerate(families.items()):
         color = ("C0", "C1", "C4", "C5", "C6", "C7")[i % 6]  # C2 and C3: the controllers' lines
@@ -494,24 +495,27 @@ def report(task: str, runs_dir: Path) -> None:
 
 
 TRAINING_FIELDS = ["run", "task", "env_steps", "train_wall_s", "whole_run_s", "load_before", "load_after",
-                   "training_episodes", "mean_episode_length", "failed_episodes", "limit_share_pct",
-                   "contact_violations"]  # fmt: skip
+                   "training_episodes", "mean_episode_length", "failed_episodes", "timed_out_episodes",
+                   "limit_share_pct", "contact_violations"]  # fmt: skip
 INPUTS = 4
+SAFETY_FIELDS = ("failed_episodes", "timed_out_episodes", "limit_share_pct", "contact_violations")
 """The biped's actuated joints: the limit share's joint-steps are physics steps × 4."""
 
 
 def training_safety(out: Path) -> dict:
     """The training episodes' safety totals of the run in ``out`` (its ``training_safety.csv``, one row per
-    training episode, written by ``pdqp-train``): episodes that failed, the share of joint-steps at a torque
-    limit [%] and the contact violations [physics steps]; empty strings for a run without that file."""
+    training episode, written by ``pdqp-train``): episodes that failed, of them those that reached the
+    horizon (a walk too slow, not a fall), the share of joint-steps at a torque limit [%] and the contact
+    violations [physics steps]; empty strings for a run without that file."""
     path = out / "training_safety.csv"
     if not path.is_file():
-        return dict.fromkeys(("failed_episodes", "limit_share_pct", "contact_violations"), "")
+        return dict.fromkeys(SAFETY_FIELDS, "")
     with path.open() as f:
         rows = list(csv.DictReader(f))
     physics = sum(int(r["physics_steps"]) for r in rows)
     limit = sum(int(r["torque_limit_joint_steps"]) for r in rows)
     return {"failed_episodes": sum(r["failed"] == "True" for r in rows),
+            "timed_out_episodes": sum(r["termination_reason"] == "time_limit" for r in rows),
             "limit_share_pct": f"{100 * limit / (INPUTS * physics):.2f}" if physics else "",
             "contact_violations": sum(int(r["contact_violations"]) for r in rows)}  # fmt: skip
 
@@ -555,11 +559,12 @@ def training_record(task: str, runs_dir: Path) -> str:
     ordered = [rows[n] for n in RUNS if n in rows] + [r for n, r in rows.items() if n not in RUNS]
     write_csv(path, ordered, TRAINING_FIELDS)
     lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
-             "episodes | mean episode length [agent steps] | failed | at a torque limit [% of joint-steps] | "
-             "contact violations [physics steps] |", "|" + "---|" * 10]  # fmt: skip
+             "episodes | mean episode length [agent steps] | failed | of them at the horizon | at a torque "
+             "limit [% of joint-steps] | contact violations [physics steps] |",
+             "|" + "---|" * 11]  # fmt: skip
     for r in ordered:
         if r["task"] == task:
-            safety = (r.get(k) or "—" for k in ("failed_episodes", "limit_share_pct", "contact_violations"))
+            safety = (r.get(k) or "—" for k in SAFETY_FIELDS)
             cells = [r["run"], r["env_steps"], r["train_wall_s"], r["whole_run_s"],
                      f"{r['load_before']} → {r['load_after']}", r["training_episodes"],
                      r["mean_episode_length"], *safety]  # fmt: skip

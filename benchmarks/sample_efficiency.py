@@ -533,8 +533,8 @@ def summary(curves: list[dict], totals: list[dict], study: Study = CARTPOLE) -> 
     final = max(t["final_timesteps"] for t in totals)
     contact = " training contact violations [physics steps] |" if study.contact else ""
     head = [f"| mode | n seeds | held-out RMSE at {first // 1000}k | at {second // 1000}k | final "
-            f"({_steps_label(final)}) | final held-out limit joint-steps / failed episodes (Σ over seeds) | "
-            "training episodes | training falls | of them in the first 50k | training torque-limit "
+            f"({_steps_label(final)}) | final held-out physics steps at a limit / failed episodes (Σ over "
+            "seeds) | training episodes | training falls | of them in the first 50k | training torque-limit "
             f"joint-steps |{contact} CLF row violated [% of agent steps] | max δ |",
             "|" + "---|" * (12 + study.contact)]  # fmt: skip
     for mode in study.modes:
@@ -643,7 +643,7 @@ def figure(study: Study = CARTPOLE) -> list[str]:
     panels = [  # (axis, rows, column, title, y label)
         (top[0], curves, "rmse_mean", "held-out RMSE", f"held-out RMSE, seeds 9000–9003 [{study.rmse_unit}]"),
         (top[1], curves, "limit_hit_steps", "held-out limit hits",
-         "held-out limit joint-steps (Σ over the 4 episodes)"),
+         "held-out physics steps at a limit (any input; Σ over the 4 episodes)"),
         (top[2], curves, "failures", f"held-out failures ({failure})", "held-out episodes failed (of 4)"),
         (bottom[0], grid, "falls", f"training failures ({failure})", "training episodes failed, cumulative"),
         (bottom[1], grid, "torque_limit_joint_steps", "training torque-limit hits",
