@@ -1,5 +1,5 @@
-"""Sample efficiency over training seeds, and safety during training: the cart-pole (PPO and SAC), the
-biped's honest step (PPO) and the 7-DOF arm (PPO).
+"""Sample efficiency over training seeds, and safety during training: the cart-pole, the biped's honest step
+and the 7-DOF arm, each with PPO and SAC.
 
     python benchmarks/sample_efficiency.py train [--study S]     # the study's pdqp-train runs, 2 at a time
     python benchmarks/sample_efficiency.py evaluate [--study S]  # curves, training-safety totals, tables
