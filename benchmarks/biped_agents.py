@@ -296,18 +296,8 @@ def evaluate(runs_dir: Path, only: list[str] | None) -> None:
             [r for name in fresh for r in fresh[name]] + kept_rows(task, fresh),
             key=lambda r: order.index(r["controller"]),
         )  # stable: each run's cases in order
-        write_csv(path, rows, list(rows[0]))
+        ra.write_csv(path, rows)
         report(task, runs_dir)
-
-
-def write_csv(path: Path, rows: list[dict], fields: list[str]) -> None:
-    """``rows`` to ``path`` whole or not at all (a crash while writing leaves the old file)."""
-    from pdqp_gym._atomic import replacing
-
-    with replacing(path) as tmp, tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
@@ -507,17 +497,18 @@ def training_safety(out: Path) -> dict:
     training episode, written by ``pdqp-train``): episodes that failed, of them those that reached the
     horizon (a walk too slow, not a fall), the share of joint-steps at a torque limit [%] and the contact
     violations [physics steps]; empty strings for a run without that file."""
+    from pdqp_gym.agents.callbacks import read_safety
+
     path = out / "training_safety.csv"
     if not path.is_file():
         return dict.fromkeys(SAFETY_FIELDS, "")
-    with path.open() as f:
-        rows = list(csv.DictReader(f))
-    physics = sum(int(r["physics_steps"]) for r in rows)
-    limit = sum(int(r["torque_limit_joint_steps"]) for r in rows)
-    return {"failed_episodes": sum(r["failed"] == "True" for r in rows),
+    rows = read_safety(path)
+    physics = sum(r["physics_steps"] for r in rows)
+    limit = sum(r["torque_limit_joint_steps"] for r in rows)
+    return {"failed_episodes": sum(r["failed"] for r in rows),
             "timed_out_episodes": sum(r["termination_reason"] == "time_limit" for r in rows),
             "limit_share_pct": f"{100 * limit / (INPUTS * physics):.2f}" if physics else "",
-            "contact_violations": sum(int(r["contact_violations"]) for r in rows)}  # fmt: skip
+            "contact_violations": sum(r["contact_violations"] for r in rows)}  # fmt: skip
 
 
 def training_record(task: str, runs_dir: Path) -> str:
@@ -557,7 +548,7 @@ def training_record(task: str, runs_dir: Path) -> str:
                       "mean_episode_length": f"{np.mean(lengths) if lengths else math.nan:.1f}",
                       **training_safety(out)}  # fmt: skip
     ordered = [rows[n] for n in RUNS if n in rows] + [r for n, r in rows.items() if n not in RUNS]
-    write_csv(path, ordered, TRAINING_FIELDS)
+    ra.write_csv(path, ordered, TRAINING_FIELDS)
     lines = ["| run | env steps | training wall-clock [s] | whole run [s] | load before → after | training "
              "episodes | mean episode length [agent steps] | failed | of them at the horizon | at a torque "
              "limit [% of joint-steps] | contact violations [physics steps] |",

@@ -114,10 +114,7 @@ def evaluate(runs_dir: Path) -> None:
                          **ra.episode(ctrl, BASE_ID, mass, seed)})  # fmt: skip
         print(f"evaluated {name} ({time.perf_counter() - start:.0f} s)", flush=True)
     prefix = FIGURES / "published_modes_cartpole"
-    with prefix.with_name(prefix.name + "_episodes.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    ra.write_csv(prefix.with_name(prefix.name + "_episodes.csv"), rows)
     table = markdown(summarize(rows, runs_dir)) + "\n\n" + training_failures(runs_dir)
     test = [c for c in cases if c[0] == "test"]
     lines = ["| controller (test split) | physics steps | nominal row (18) ψ0 + ψ1 u > 1e-8 | "

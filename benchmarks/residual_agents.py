@@ -298,11 +298,19 @@ def evaluate(robot: str, runs_dir: Path, reuse: bool = False) -> None:
                          **episode(ctrl, base_id, mass, seed, payload)})  # fmt: skip
         print(f"evaluated {name} ({time.perf_counter() - start:.0f} s)", flush=True)
     FIGURES.mkdir(parents=True, exist_ok=True)
-    with _file(out, "episodes.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+    write_csv(_file(out, "episodes.csv"), rows)
+    _report(robot, runs_dir, rows, out)
+
+
+def write_csv(path: Path, rows: list[dict], fields: list[str] | None = None) -> None:
+    """``rows`` to ``path`` with the columns ``fields`` (default: the first row's keys), whole or not at all
+    (a crash while writing leaves the old file)."""
+    from pdqp_gym._atomic import replacing
+
+    with replacing(path) as tmp, tmp.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=fields or list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    _report(robot, runs_dir, rows, out)
 
 
 def _file(prefix: Path, name: str) -> Path:
@@ -322,11 +330,7 @@ def _typed(row: dict) -> dict:
 
 def _report(robot: str, runs_dir: Path, rows: list[dict], out: Path) -> None:
     summary = summarize(rows, runs_dir, robot)
-    fields = list(dict.fromkeys(k for s in summary for k in s))
-    with _file(out, "summary.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(summary)
+    write_csv(_file(out, "summary.csv"), summary, list(dict.fromkeys(k for s in summary for k in s)))
     table = markdown(summary)
     _file(out, "summary.md").write_text(table + "\n")
     print(table)

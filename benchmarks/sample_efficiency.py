@@ -162,6 +162,11 @@ class Study:
         return f"sample_efficiency_{self.name}"
 
     @property
+    def case_key(self) -> str:
+        """The held-out CSV's model-error column: the arm's payload, the others' mass scale."""
+        return ra.AXIS["panda"] if self.split == "arm" else "mass_scale"
+
+    @property
     def common(self) -> list[str]:
         every = [] if self.eval_every == 10_000 else ["--eval-every", str(self.eval_every)]
         return ["--env", self.env_id, "--algo", self.algo, "--n-envs", "1", "--vec", "dummy",
@@ -472,11 +477,11 @@ def evaluate(runs: Path, seeds=CARTPOLE.seeds, round_two: Path | None = None,
             totals.append({**run_totals(mode, seed, out, study.inputs), "folder": str(out)})
     if not totals:
         raise StudyError(f"no finished run under {runs}; run `train` first")
-    _write_csv(FIGURES / f"{prefix}_curves.csv", curves)
-    _write_csv(FIGURES / f"{prefix}_training_safety.csv", totals)
-    _write_csv(FIGURES / f"{prefix}_lines.csv", [{"controller": k, **v} for k, v in lines(study).items()])
+    ra.write_csv(FIGURES / f"{prefix}_curves.csv", curves)
+    ra.write_csv(FIGURES / f"{prefix}_training_safety.csv", totals)
+    ra.write_csv(FIGURES / f"{prefix}_lines.csv", [{"controller": k, **v} for k, v in lines(study).items()])
     grid_curves = _training_grid(totals)
-    _write_csv(FIGURES / f"{prefix}_training_cumulative.csv", grid_curves)
+    ra.write_csv(FIGURES / f"{prefix}_training_cumulative.csv", grid_curves)
     text = summary(curves, totals, study)
     (FIGURES / f"{prefix}_summary.md").write_text(text + "\n")
     print(text)
@@ -501,16 +506,6 @@ def _training_grid(totals: list[dict]) -> list[dict]:
                  "torque_limit_joint_steps": h, "contact_violations": k, "clf_relaxed_percent": v}
                 for g, f, h, k, v in zip(grid, falls, hits, contact, relaxed)]  # fmt: skip
     return out
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    """``rows`` to ``path`` whole or not at all (a crash while writing leaves the old file)."""
-    from pdqp_gym._atomic import replacing
-
-    with replacing(path) as tmp, tmp.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def _cell(values, digits: int = 4, n_all: int | None = None) -> str:
@@ -759,7 +754,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     from pdqp_gym import baselines
     from pdqp_gym.agents import make_controller
 
-    key = ra.AXIS["panda"] if study.split == "arm" else "mass_scale"
+    key = study.case_key
     if study.split == "biped":
         import biped_agents as ba
 
@@ -806,7 +801,7 @@ def heldout(runs: Path, seeds=CARTPOLE.seeds, study: Study = CARTPOLE, modes=Non
     rows += kept_heldout(path, rows, study, key)
     order = [*study.heldout_controllers, *study.modes]
     rows.sort(key=lambda r: order.index(r["controller"]))  # stable: each one's cases stay in order
-    _write_csv(path, rows)
+    ra.write_csv(path, rows)
     heldout_report(study)
 
 
@@ -823,7 +818,7 @@ def heldout_report(study: Study) -> str:
     per_seed = heldout_per_seed(rows, columns)
     if per_seed:
         text += "\n\nPer training seed (the values the intervals above are over):\n\n" + per_seed
-    key = ra.AXIS["panda"] if study.split == "arm" else "mass_scale"
+    key = study.case_key
     missed = missed_by_every_seed(rows, HELDOUT_SUCCESS[study.split], key)
     if missed:
         text += "\n\nTest cases that every training seed of a mode misses (" + key + ", seed):\n\n" + missed

@@ -136,8 +136,9 @@ def test_the_training_record_outlives_the_run_folder(tmp_path, monkeypatch):
     (run / "benchmark_run.json").write_text(json.dumps({"wall_s": 1800.4, "load_before": "2.0",
                                                         "load_after": "2.1"}))  # fmt: skip
     (run / "training_safety.csv").write_text(  # two training episodes, one failed
-        "timesteps,env,agent_steps,physics_steps,torque_limit_joint_steps,contact_violations,termination_reason,"
-        "failed\n300,0,300,6000,2400,10,time_limit,True\n800,0,500,10000,800,0,walked,False\n"
+        "timesteps,env,agent_steps,physics_steps,torque_limit_joint_steps,contact_violations,"
+        "joint_range_violations,clf_relaxed_agent_steps,delta_max,termination_reason,failed\n"
+        "300,0,300,6000,2400,10,0,0,0.0,time_limit,True\n800,0,500,10000,800,0,0,0,0.0,walked,False\n"
     )
     monkeypatch.setattr(metadata, "read", lambda path: {"timesteps": 552960, "train_wall_s": 1750.25})
     text = ba.training_record("walk", tmp_path / "runs")

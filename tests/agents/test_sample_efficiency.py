@@ -353,7 +353,7 @@ def test_heldout_keeps_the_modes_it_does_not_run_again(tmp_path, capsys):
                 "seed": 10000, "rmse": rmse, "limit_hits": hits}  # fmt: skip
 
     path = tmp_path / "heldout.csv"
-    se._write_csv(path, [row("mf_pdqp", -1, 0.05), row("reference", 0, 0.03), row("clf", 0, 0.02)])
+    se.ra.write_csv(path, [row("mf_pdqp", -1, 0.05), row("reference", 0, 0.03), row("clf", 0, 0.02)])
     key = "payload_mass"
     kept = se.kept_heldout(path, [row("mf_pdqp", -1, 0.05), row("clf", 0, 0.01)], study, key)
     assert [(r["controller"], r["rmse"]) for r in kept] == [("reference", "0.03")]
@@ -364,7 +364,7 @@ def test_heldout_keeps_the_modes_it_does_not_run_again(tmp_path, capsys):
     with pytest.raises(se.StudyError, match="other cases or outcomes"):
         se.kept_heldout(path, [other_case, row("clf", 0, 0.01)], study, key)
     nan = tmp_path / "nan.csv"  # an unchanged NaN RMSE is the same episode
-    se._write_csv(nan, [row("mf_pdqp", -1, float("nan")), row("reference", 0, 0.03)])
+    se.ra.write_csv(nan, [row("mf_pdqp", -1, float("nan")), row("reference", 0, 0.03)])
     assert len(se.kept_heldout(nan, [row("mf_pdqp", -1, float("nan")), row("clf", 0, 0.01)], study, key)) == 1
     assert se.kept_heldout(tmp_path / "absent.csv", [row("clf", 0, 0.01)], study, key) == []
 
@@ -386,7 +386,7 @@ def test_the_heldout_report_prints_each_training_seed_from_the_csv(tmp_path, mon
     rows += [row("clf", 0, 10000, True, 0.03), row("clf", 0, 10001, True, 0.05)]
     rows += [row("clf", 1, 10000, True, 0.02), row("clf", 1, 10001, False, 0.4)]
     rows += [row("raw", s, c, False, 0.9) for s in (0, 1) for c in (10000, 10001)]
-    se._write_csv(tmp_path / f"{study.prefix}_heldout.csv", rows)
+    se.ra.write_csv(tmp_path / f"{study.prefix}_heldout.csv", rows)
     text = se.heldout_report(study)
     assert (tmp_path / f"{study.prefix}_heldout.md").read_text() == text + "\n"
     assert "| clf | 2 | test | 2 | 1.5 ± " in text  # 2 and 1 completed: the interval over the two seeds
