@@ -40,6 +40,16 @@ says how many steps it took).
   every input at its limit costs what perfect tracking pays (the tracking reward is in (0, 1] per agent
   step): the term's own scale, chosen before training and not tuned afterwards. Goals and ship rule as for
   the walk; all three seeds are reported, whatever they give. The three train side by side.
+- ``residual_ppo_walk_clf_seed0``, ``_seed1`` and ``_seed2``: the walk in the ``clf`` mode (Choi et al., RSS
+  2020: corrections to the CLF row of the model-based PD-QP, ``mb_pdqp`` with the nominal model), fixed
+  before any of the three was trained. ``residual_ppo_walk_limitcost_seed*``'s command (two ``SubprocVecEnv``
+  envs, ``limit_hit_cost`` = 1) with ``--mode clf`` and 200 000 env steps (``residual_ppo_walk``'s budget):
+  a clf-mode run measured at 270 env steps/s on the 2 cores (16 384 steps in 60 s, about half the reference
+  mode's rate, since its episodes walk instead of falling early), so three of 552 960 steps would take 100
+  minutes. The curves compare with the reference mode's over the first 200 000 env steps. With a = 0 the mode
+  is ``mb_pdqp`` alone, which already meets (a)-(c) against ``mf_pdqp``; the agent is also set against
+  ``mb_pdqp`` itself, and it does not sit on the model-free PD-QP that the issue's walk goal names. Goals and
+  ship rule as for the walk; all three seeds are reported. The three train side by side.
 
 ``evaluate`` runs, in the harness's loop (the controller at every physics step of the base env, the
 same loop as ``benchmarks/residual_agents.py``), ``mf_pdqp``, ``mb_pdqp`` and the runs on
@@ -99,6 +109,10 @@ RUNS = {
         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150"]) for seed in (1, 2)},
     **{f"residual_ppo_walk_limitcost_seed{seed}": ("walk", [
         "--env", WALK_ENV, "--seed", str(seed), "--steps", "552960",
+        "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150",
+        "--env-kwargs", '{"limit_hit_cost": 1.0}']) for seed in (0, 1, 2)},
+    **{f"residual_ppo_walk_clf_seed{seed}": ("walk", [
+        "--env", WALK_ENV, "--mode", "clf", "--seed", str(seed), "--steps", "200000",
         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150",
         "--env-kwargs", '{"limit_hit_cost": 1.0}']) for seed in (0, 1, 2)},
 }  # fmt: skip
@@ -320,6 +334,7 @@ def kept_rows(task: str, fresh: dict[str, list[dict]]) -> list[dict]:
 WALK_SEEDS = {
     "tracking": {0: "residual_ppo_walk_long", **{s: f"residual_ppo_walk_long_seed{s}" for s in (1, 2)}},
     "limit-hit cost 1": {s: f"residual_ppo_walk_limitcost_seed{s}" for s in (0, 1, 2)},
+    "clf mode, limit-hit cost 1": {s: f"residual_ppo_walk_clf_seed{s}" for s in (0, 1, 2)},
 }
 """Reward -> training seed -> run: the walks over training seeds (module docstring)."""
 
