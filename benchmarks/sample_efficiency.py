@@ -6,6 +6,7 @@ and the 7-DOF arm, each with PPO and SAC.
     python benchmarks/sample_efficiency.py figure [--study S]    # docs/figures/sample_efficiency_<S>.png
     python benchmarks/sample_efficiency.py heldout --study biped  # the final models on the 30 test seeds
     python benchmarks/sample_efficiency.py heldout-report [--study S]  # its tables again, from the CSV
+    python benchmarks/sample_efficiency.py compare --study arm --against arm_sac  # first successes
 
 The studies (:data:`STUDIES`; ``--study``, default ``cartpole``), each a protocol fixed before any of its
 results was looked at:
@@ -928,10 +929,57 @@ def missed_by_every_seed(rows: list[dict], success, key: str) -> str:
     return "\n".join(lines)
 
 
+def read_totals(study: Study) -> list[dict]:
+    """The rows of ``..._training_safety.csv`` that ``evaluate --study`` wrote (one per finished run)."""
+    path = FIGURES / f"{study.prefix}_training_safety.csv"
+    if not path.is_file():
+        raise StudyError(f"{path} does not exist; run `evaluate --study {study.name}` first")
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if rows and "first_completed_at" not in rows[0]:
+        raise StudyError(f"{path} predates its first_completed_at column; run `evaluate --study "
+                         f"{study.name}` again (it needs the study's run folders)")  # fmt: skip
+    return rows
+
+
+def compare(study: Study, other: Study) -> str:
+    """Markdown: per mode and training seed that both studies trained, the env step of the first completed
+    training episode under each, their quotient (``study`` / ``other``: how many times sooner ``other``
+    gets there) and each one's completed training episodes; then per mode the quotients' range. From the
+    two studies' training-safety CSVs; a run that never completed an episode has no quotient."""
+    mine, theirs = read_totals(study), read_totals(other)
+    key = lambda r: (r["mode"], int(r["seed"]))  # noqa: E731
+    by = {key(r): r for r in theirs}
+    a, b = study.name, other.name
+    lines = [f"| mode | training seed | first completed at ({a}) | ({b}) | {a} / {b} | "
+             f"completed episodes ({a}) | ({b}) |", "|" + "---|" * 7]  # fmt: skip
+    ratios: dict[str, list[float]] = {}
+    for r in mine:
+        o = by.get(key(r))
+        if o is None:
+            continue
+        x, y = float(r["first_completed_at"]), float(o["first_completed_at"])
+        q = x / y if math.isfinite(x) and math.isfinite(y) else math.nan
+        if math.isfinite(q):
+            ratios.setdefault(r["mode"], []).append(q)
+        cell = lambda v: f"{v:.0f}" if math.isfinite(v) else "none"  # noqa: E731
+        lines.append(f"| {r['mode']} | {r['seed']} | {cell(x)} | {cell(y)} | "
+                     f"{f'{q:.1f}×' if math.isfinite(q) else '—'} | {r['completed_episodes']} | "
+                     f"{o['completed_episodes']} |")  # fmt: skip
+    if len(lines) == 2:
+        raise StudyError(f"{a} and {b} have no (mode, training seed) in common")
+    text = "\n".join(lines)
+    spans = [f"- {m}: {min(q):.1f}–{max(q):.1f}× over {len(q)} seeds" for m, q in ratios.items()]
+    return text + ("\n\n" + "\n".join(spans) if spans else "")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("train", "evaluate", "figure", "heldout", "heldout-report"))
+    commands = ("train", "evaluate", "figure", "heldout", "heldout-report", "compare")
+    parser.add_argument("command", choices=commands)
     parser.add_argument("--study", default="cartpole", choices=tuple(STUDIES), help="the protocol")
+    parser.add_argument("--against", default=None, choices=tuple(STUDIES),
+                        help="compare: the second study (first completed training episodes)")  # fmt: skip
     parser.add_argument("--runs", default=None,
                         help="run folders (default runs/sample_efficiency, _sac, _biped)")  # fmt: skip
     parser.add_argument("--seeds", default=None, help="training seeds, in queue order (default: the study's)")
@@ -967,6 +1015,10 @@ def main(argv: list[str] | None = None) -> int:
             heldout(runs, seeds, study, modes, Path(args.round_two) if args.round_two else None)
         elif args.command == "heldout-report":  # the held-out tables again from the CSV, no episode rerun
             heldout_report(study)
+        elif args.command == "compare":
+            if args.against is None:
+                parser.error("compare needs --against STUDY")
+            print(compare(study, STUDIES[args.against]))
         else:
             figure(study)
     except StudyError as exc:

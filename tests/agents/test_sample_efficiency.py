@@ -399,3 +399,33 @@ def test_the_heldout_report_prints_each_training_seed_from_the_csv(tmp_path, mon
     assert "- clf:" not in text
     many = [{**r, "seed": r["seed"] + 100 * k} for k in range(6) for r in rows if r["controller"] == "raw"]
     assert se.missed_by_every_seed(many, se.HELDOUT_SUCCESS["arm"], "payload_mass") == "- raw: 12 of 12"
+
+
+def test_compare_divides_the_first_completed_episodes_seed_by_seed(tmp_path, monkeypatch):
+    """``compare``: per (mode, seed) both studies trained, the first completed training episode's env step
+    under each and their quotient; a run with none has no quotient; a missing or old CSV is a clear error."""
+    monkeypatch.setattr(se, "FIGURES", tmp_path)
+    arm, sac = se.STUDIES["arm"], se.STUDIES["arm_sac"]
+    with pytest.raises(se.StudyError, match="run `evaluate --study arm` first"):
+        se.compare(arm, sac)
+
+    def row(mode, seed, first, done):
+        return {"mode": mode, "seed": seed, "first_completed_at": first, "completed_episodes": done}
+
+    se.ra.write_csv(tmp_path / f"{arm.prefix}_training_safety.csv",
+                    [row("clf", 0, 60000, 30), row("clf", 1, 80000, 10), row("raw", 0, float("nan"), 0),
+                     row("clf", 2, 50000, 5)])  # fmt: skip
+    se.ra.write_csv(tmp_path / f"{sac.prefix}_training_safety.csv",
+                    [row("clf", 0, 8000, 170), row("clf", 1, 5000, 160), row("raw", 0, 4000, 1)])  # fmt: skip
+    text = se.compare(arm, sac)
+    assert "| clf | 0 | 60000 | 8000 | 7.5× | 30 | 170 |" in text
+    assert "| clf | 1 | 80000 | 5000 | 16.0× | 10 | 160 |" in text
+    assert "| raw | 0 | none | 4000 | — | 0 | 1 |" in text
+    assert "| clf | 2 |" not in text  # SAC has no seed 2
+    assert text.endswith("- clf: 7.5–16.0× over 2 seeds")
+    se.ra.write_csv(tmp_path / f"{sac.prefix}_training_safety.csv", [{"mode": "clf", "seed": 0, "falls": 3}])
+    with pytest.raises(se.StudyError, match="predates its first_completed_at column"):
+        se.compare(arm, sac)
+    se.ra.write_csv(tmp_path / f"{sac.prefix}_training_safety.csv", [row("io_residual", 0, 1, 1)])
+    with pytest.raises(se.StudyError, match="no \\(mode, training seed\\) in common"):
+        se.compare(arm, sac)
