@@ -336,31 +336,32 @@ WALK_SEEDS = {
     "limit-hit cost 1": {s: f"residual_ppo_walk_limitcost_seed{s}" for s in (0, 1, 2)},
     "clf mode, limit-hit cost 1": {s: f"residual_ppo_walk_clf_seed{s}" for s in (0, 1, 2)},
 }
-"""Reward -> training seed -> run: the walks over training seeds (module docstring)."""
+"""Family (the reward, and the mode where it is not ``reference``) -> training seed -> run: the walks over
+training seeds (module docstring)."""
 
 
 def over_seeds(summary: list[dict]) -> str:
-    """The walks over training seeds (:data:`WALK_SEEDS`), one block per reward: each seed's row of
+    """The walks over training seeds (:data:`WALK_SEEDS`), one block per family: each seed's row of
     :func:`summarize` and, per split, the mean ± 95 % CI (Student t) over the seeds of the per-seed numbers,
-    and on how many seeds each goal is met. A reward (or split) with fewer than two seeds evaluated on it
+    and on how many seeds each goal is met. A family (or split) with fewer than two seeds evaluated on it
     has no block; with none, the text is empty."""
     keyed = {(s["controller"], s["split"]): s for s in summary}
     lines = [
-        "| reward | training seed | split | walked 20 | steps mean | per-step output RMSE [rad] | "
+        "| family | training seed | split | walked 20 | steps mean | per-step output RMSE [rad] | "
         "vs mf_pdqp | contact violations | limit joint-steps | (a) | (b) | (c) |",
         "|" + "---|" * 12,
     ]
     header = len(lines)
-    for reward, seeds in WALK_SEEDS.items():
-        lines += _seed_block(reward, seeds, keyed)
+    for family, seeds in WALK_SEEDS.items():
+        lines += _seed_block(family, seeds, keyed)
     return "\n".join(lines) if len(lines) > header else ""
 
 
 GOALS = ("goal_a", "goal_b", "goal_c")
 
 
-def _seed_block(reward: str, seeds: dict[int, str], keyed: dict) -> list[str]:
-    """:func:`over_seeds`' rows of one reward."""
+def _seed_block(family: str, seeds: dict[int, str], keyed: dict) -> list[str]:
+    """:func:`over_seeds`' rows of one family."""
     lines = []
     splits = {split: [(seed, keyed[(name, split)]) for seed, name in seeds.items()
                       if (name, split) in keyed] for split in ("test", "outside")}  # fmt: skip
@@ -370,7 +371,7 @@ def _seed_block(reward: str, seeds: dict[int, str], keyed: dict) -> list[str]:
         if len(mine) < 2:
             continue
         for seed, r in mine:
-            cells = [reward, seed, split, f"{r['successes']}/{r['episodes']}", f"{r['steps_mean']:.1f}",
+            cells = [family, seed, split, f"{r['successes']}/{r['episodes']}", f"{r['steps_mean']:.1f}",
                      f"{r['step_rmse_mean']:.4f}", f"{100 * r['step_rmse_change']:+.1f} %",
                      r["contact_violations"], r["limit_hits"],
                      *("met" if r[g] else "missed" for g in GOALS)]  # fmt: skip
@@ -380,7 +381,7 @@ def _seed_block(reward: str, seeds: dict[int, str], keyed: dict) -> list[str]:
             v = scale * np.array([r[key] for _, r in mine], dtype=float)
             return f"{v.mean():{fmt}} ± {ra.ci95(v):{fmt.lstrip('+')}}"
 
-        cells = [reward, f"mean ± 95 % CI (n = {len(mine)})", split, cell("successes", ".1f"),
+        cells = [family, f"mean ± 95 % CI (n = {len(mine)})", split, cell("successes", ".1f"),
                  cell("steps_mean", ".1f"), cell("step_rmse_mean", ".4f"),
                  f"{cell('step_rmse_change', '+.1f', 100)} %", cell("contact_violations", ".0f"),
                  cell("limit_hits", ".0f"),
@@ -389,12 +390,12 @@ def _seed_block(reward: str, seeds: dict[int, str], keyed: dict) -> list[str]:
     return lines
 
 
-def walk_curves(reward: str) -> dict[int, list[dict]]:
+def walk_curves(family: str) -> dict[int, list[dict]]:
     """Training seed -> the learning curve ``report`` copied to ``docs/figures/biped_agents_<run>_curve.csv``
     (the points every 20 000 env steps on the curve seeds 9000–9003, and the final model's), for the walks
-    with ``reward`` (:data:`WALK_SEEDS`)."""
+    of ``family`` (:data:`WALK_SEEDS`)."""
     out = {}
-    for seed, name in WALK_SEEDS[reward].items():
+    for seed, name in WALK_SEEDS[family].items():
         path = FIGURES / f"biped_agents_{name}_curve.csv"
         if path.is_file():
             with path.open() as f:
@@ -404,9 +405,9 @@ def walk_curves(reward: str) -> dict[int, list[dict]]:
 
 def figure() -> Path:
     """``docs/figures/biped_agents_walk_seeds.png``: the walks' learning curves over the training seeds, one
-    mean and 95 % band per reward of :data:`WALK_SEEDS` with at least two curves, with ``mf_pdqp`` and
+    mean and 95 % band per family of :data:`WALK_SEEDS` with at least two curves, with ``mf_pdqp`` and
     ``mb_pdqp`` alone on the same curve seeds as lines. Each run's last point is its final model; they are
-    drawn at the largest final step count of their reward."""
+    drawn at the largest final step count of their family."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -414,16 +415,16 @@ def figure() -> Path:
     import published_modes as pm
     import sample_efficiency as se
 
-    families = {reward: c for reward in WALK_SEEDS if len(c := walk_curves(reward)) >= 2}
+    families = {family: c for family in WALK_SEEDS if len(c := walk_curves(family)) >= 2}
     if not families:
-        raise SystemExit("figure: no reward has the curves of two training seeds; run `report`")
+        raise SystemExit("figure: no family has the curves of two training seeds; run `report`")
     lines = pm.curve_line_rows(WALK_ENV, ("mf_pdqp", "mb_pdqp"))
     panels = [("rmse_mean", "output RMSE [rad], mean of 4 episodes", True, math.inf),
               ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
               ("limit_hit_steps", "physics steps at a limit (any input; Σ over 4 episodes)", True,
                math.inf)]  # fmt: skip
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
-    for i, (reward, curves) in enumerate(families.items()):
+    for i, (family, curves) in enumerate(families.items()):
         color = ("C0", "C1", "C4", "C5", "C6", "C7")[i % 6]  # C2 and C3: the controllers' lines
         final = max(int(c[-1]["timesteps"]) for c in curves.values())
         grid = sorted(set.intersection(*[{int(r["timesteps"]) for r in c[:-1] if r["timesteps"] % 20_000 == 0}
@@ -435,7 +436,7 @@ def figure() -> Path:
                              for c in curves.values()])  # fmt: skip
 
         for ax, (key, _, log, high) in zip(axes, panels):
-            se._band(ax, x, column(key), f"{reward} (seeds {', '.join(map(str, curves))})", color, log=log,
+            se._band(ax, x, column(key), f"{family} (seeds {', '.join(map(str, curves))})", color, log=log,
                      high=high)  # fmt: skip
     for ax, (key, label, log, _) in zip(axes, panels):
         for color, name in (("C3", "mf_pdqp"), ("C2", "mb_pdqp")):
@@ -446,7 +447,8 @@ def figure() -> Path:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Biped5WalkResidual-v0, PPO (reference mode) over training seeds, by reward: curve seeds "
+    fig.suptitle("Biped5WalkResidual-v0, PPO over training seeds, by family (reward; mode if not reference): "
+                 "curve seeds "
                  "9000–9003, mass scale ~ U(1, 3)\nmean and 95 % band; the last point is each run's final "
                  "model", fontsize=10)  # fmt: skip
     fig.tight_layout()

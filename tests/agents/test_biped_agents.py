@@ -85,6 +85,19 @@ def test_the_walk_over_training_seeds():
     assert row.startswith("| limit-hit cost 1 | mean ± 95 % CI (n = 2) | test | 2.0 ± 0.0 | 20.0 ± 0.0 |")
     assert row.endswith("| 2/2 seeds | 2/2 seeds | 2/2 seeds |")
     assert both.count("| tracking | mean ± 95 % CI (n = 3) | test |") == 1
+    assert both.startswith("| family | training seed |")
+    # The clf mode's walks are a third family, in the order of WALK_SEEDS.
+    clf = {
+        **costly,
+        "residual_ppo_walk_clf_seed0": (20, 40, 0.008),
+        "residual_ppo_walk_clf_seed1": (20, 60, 0.01),
+    }
+    three = ba.over_seeds(ba.summarize(fabricated(clf)))
+    assert (
+        "| clf mode, limit-hit cost 1 | 0 | test | 2/2 | 20.0 | 0.0080 | -92.0 % | 20 | 80 | met | met "
+        "| met |" in three
+    )
+    assert three.index("| limit-hit cost 1 | mean") < three.index("| clf mode, limit-hit cost 1 | mean")
 
 
 def _write_episodes(path: Path, rows: list[dict]) -> None:
