@@ -73,11 +73,11 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
             raise ValueError("every sub-env needs the same policy_rate and control rate")
         self.lockstep = (
             first.law.mode in BATCHED_MODES and first.reward_shape != "clf" and first.limit_cost == 0
-            and first.limit_hit_cost == 0 and getattr(first.controller, "clock", None) is None
+            and getattr(first.controller, "clock", None) is None
         )  # fmt: skip
         """Whether the robots step in lockstep with one law call; else each sub-env steps on its own (the
-        ``clf`` and ``io_residual`` modes, the CLF reward and the limit-hit cost keep per-step terms this loop
-        does not, and a controller on the step clock keeps one robot's clock)."""
+        ``clf`` and ``io_residual`` modes and the CLF reward keep per-step terms this loop does not, and a
+        controller on the step clock keeps one robot's clock)."""
 
     def _step_rows(self, rows: list[int], actions: np.ndarray) -> list[Step]:
         if not rows:
@@ -101,6 +101,7 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
         k = np.zeros(n, dtype=np.int64)
         tracking, sq_sum, delta_max = np.zeros(n), np.zeros(n), np.zeros(n)
         hits, active = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        hit_joints = np.zeros(n, dtype=np.int64)
         costs = np.zeros((n, len(COST_KEYS)))
         ends: list[Any] = [None] * n
         running = np.arange(n)
@@ -121,7 +122,9 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
             e2 = sum_rows(e * e)
             with np.errstate(invalid="ignore", over="ignore"):
                 gain = np.where(np.isfinite(e2), np.exp(-e2 * inv_sigma2[running]), 0.0)
-            hit = np.array([info["limit_hit"] for info in infos]).any(axis=1)
+            at_limit = np.array([info["limit_hit"] for info in infos])
+            hit = at_limit.any(axis=1)
+            hit_joints[running] += at_limit.sum(axis=1)
             k[running] += 1
             sq_sum[running] += e2
             tracking[running] += gain
@@ -147,7 +150,7 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
                 qd[running] = [info["qd"] for info in infos]
         out = []
         for j, i in enumerate(rows):
-            acc = _agent_step(k[j], hits[j], active[j], tracking[j], sq_sum[j], delta_max[j],
+            acc = _agent_step(k[j], hits[j], hit_joints[j], active[j], tracking[j], sq_sum[j], delta_max[j],
                               costs[j].tolist())  # fmt: skip
             _, _, terminated, truncated, info = ends[j]
             out.append(envs[i].end_step(*starts[j], acc, terminated, truncated, info))
@@ -316,6 +319,7 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
         n_hits = hits_k.sum(axis=1).astype(np.float64)
         tracking, sq_sum = gain.sum(axis=0), e2_k.sum(axis=0)
         hit_steps, active_steps = hits_k.any(axis=1).sum(axis=0), active_k.sum(axis=0)
+        hit_joints = n_hits.sum(axis=0)
         delta_max = np.max(np.where(taken_mask, delta_k, 0.0), axis=0, initial=0.0)
         cost_rows = np.array([n_hits.sum(axis=0), joint_k.sum(axis=0), np.zeros(n),
                               (n_hits + joint_k).sum(axis=0)]).T.tolist()  # fmt: skip
@@ -329,8 +333,8 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
             truncated = not terminated and base._steps >= base.max_steps
             if truncated:
                 info["termination_reason"] = "time_limit"
-            acc = _agent_step(taken[j], hit_steps[j], active_steps[j], tracking[j], sq_sum[j], delta_max[j],
-                              cost_rows[j])  # fmt: skip
+            acc = _agent_step(taken[j], hit_steps[j], hit_joints[j], active_steps[j], tracking[j], sq_sum[j],
+                              delta_max[j], cost_rows[j])  # fmt: skip
             results.append(envs[i].end_step(*starts[j], acc, terminated, truncated, info))
         return results
 
@@ -380,11 +384,11 @@ def _reference_table(reference: Any, steps: list[int], substeps: int, dt: float)
     return q_d, np.stack([arrays[s0][1] for s0 in steps], axis=2), rows
 
 
-def _agent_step(k: Any, hits: Any, active: Any, tracking: Any, sq_sum: Any, delta_max: Any,
+def _agent_step(k: Any, hits: Any, hit_joints: Any, active: Any, tracking: Any, sq_sum: Any, delta_max: Any,
                 costs: list[float]) -> AgentStep:  # fmt: skip
     """One robot's :class:`AgentStep` from the vector loop's sums."""
     acc = AgentStep(0.0)
-    acc.k, acc.hits, acc.active = int(k), int(hits), int(active)
+    acc.k, acc.hits, acc.hit_joints, acc.active = int(k), int(hits), int(hit_joints), int(active)
     acc.tracking, acc.sq_sum, acc.delta_max = float(tracking), float(sq_sum), float(delta_max)
     acc.costs = dict(zip(COST_KEYS, costs, strict=True))
     return acc

@@ -1,5 +1,5 @@
-"""The residual vector env in the modes and rewards it does not batch: each sub-env steps on its own,
-and the result equals N single envs."""
+"""The residual vector env in every mode and reward: those it does not batch step each sub-env on its own,
+and the result equals N single envs either way."""
 
 import gymnasium as gym
 import numpy as np
@@ -16,7 +16,7 @@ ID = "pdqp_gym/CartPoleTrackResidual-v0"
         ({"mode": "clf"}, False),
         ({"mode": "io_residual"}, False),
         ({"reward": "clf", "mode": "raw"}, False),
-        ({"limit_hit_cost": 1.0}, False),
+        ({"limit_hit_cost": 1.0}, True),
         ({"mode": "reference"}, True),
     ],  # fmt: skip
 )
@@ -53,25 +53,32 @@ def test_the_batched_law_refuses_the_modes_it_does_not_batch():
         env.close()
 
 
-def test_the_limit_hit_cost_reaches_every_robot_of_the_vector_env():
-    """Plain torques at ±u_max (mode raw, actions ±1) sit at the limits: each robot's reward_limit_hits is
+@pytest.mark.parametrize(("env_id", "raw_pybullet"),
+                         [(ID, True), ("pdqp_gym/ArmTrackResidual-v0", False)])  # fmt: skip
+def test_the_limit_hit_cost_reaches_every_robot_of_the_vector_env(env_id, raw_pybullet):
+    """Plain torques at ±u_max (mode raw, actions ±1) sit at the limits: in lockstep, through both loops
+    (raw PyBullet calls on the cart-pole, base env steps on the arm), each robot's reward_limit_hits is
     negative and equals its single env's."""
     n, kwargs = 2, {"mode": "raw", "limit_hit_cost": 1.0}
-    vec = gym.make_vec(ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    singles = [gym.make(ID, **kwargs) for _ in range(n)]
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
     try:
         vec.reset(seed=5)
         for i, env in enumerate(singles):
             env.reset(seed=5 + i)
+        assert vec.unwrapped.lockstep and (vec.unwrapped._raw_terms([0, 1]) is not None) is raw_pybullet
+        m = singles[0].action_space.shape[0]
         charged = []
-        for step in range(5):
-            actions = np.where((np.arange(n * 2).reshape(n, 2) + step) % 2, 1.0, -1.0).astype(np.float32)
-            _, reward, _, _, info = vec.step(actions)
+        for step in range(3):
+            actions = np.where((np.arange(n * m).reshape(n, m) + step) % 2, 1.0, -1.0).astype(np.float32)
+            _, reward, terminated, truncated, info = vec.step(actions)
             for i, env in enumerate(singles):
-                _, r, _, _, single = env.step(actions[i])
+                _, r, *_, single = env.step(actions[i])
                 assert reward[i] == pytest.approx(r, abs=1e-9)
                 assert info["reward_limit_hits"][i] == pytest.approx(single["reward_limit_hits"], abs=1e-12)
                 charged.append(single["reward_limit_hits"])
+            if (terminated | truncated).any():
+                break  # the vector env resets that robot with its own seed from here on
         assert max(charged) < 0
     finally:
         vec.close()
