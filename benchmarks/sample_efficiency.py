@@ -864,12 +864,17 @@ def _one(value: float, digits: int) -> str:
     return f"{value:.{digits}f}" if math.isfinite(value) else "—"
 
 
+def _heldout_head(seeds: str, columns) -> list[str]:
+    """The header and rule of the held-out tables: controller, ``seeds``, split, episodes, ``columns``."""
+    return [f"| controller | {seeds} | split | episodes | " + " | ".join(c[0] for c in columns) + " |",
+            "|" + "---|" * (4 + len(columns))]  # fmt: skip
+
+
 def heldout_summary(rows: list[dict], columns=BIPED_COLUMNS) -> str:
     """Markdown: per controller and split, each of ``columns`` (header, statistic of one training seed's
     episodes, digits): a learned mode as mean ± 95 % t-interval over its training seeds, a controller
     (training seed −1) as its one number."""
-    head = ["| controller | training seeds | split | episodes | " + " | ".join(c[0] for c in columns) + " |",
-            "|" + "---|" * (4 + len(columns))]  # fmt: skip
+    head = _heldout_head("training seeds", columns)
     for name in dict.fromkeys(r["controller"] for r in rows):
         for split in ("test", "outside"):
             mine = [r for r in rows if r["controller"] == name and r["split"] == split]
@@ -887,8 +892,7 @@ def heldout_summary(rows: list[dict], columns=BIPED_COLUMNS) -> str:
 def heldout_per_seed(rows: list[dict], columns=BIPED_COLUMNS) -> str:
     """Markdown: each learned mode's ``columns`` per training seed and split, one row each (empty when the
     rows hold controllers only)."""
-    head = ["| controller | training seed | split | episodes | " + " | ".join(c[0] for c in columns) + " |",
-            "|" + "---|" * (4 + len(columns))]  # fmt: skip
+    head = _heldout_head("training seed", columns)
     for name in dict.fromkeys(r["controller"] for r in rows):
         for split in ("test", "outside"):
             mine = [r for r in rows if r["controller"] == name and r["split"] == split]
