@@ -95,8 +95,10 @@ class Study:
     """The shipped agents (``agents/data/<robot>``) listed on ``env``."""
     extra_variants: tuple[tuple[str, float], ...] = ()
     """(axis, magnitude) points beyond the robustness preset's."""
-    every_success: bool = False
+    success_per_magnitude: bool = False
     """The degradation table's success rate at every magnitude of each axis (else at the largest only)."""
+    success_panels: bool = False
+    """The figure's success-rate panel under each RMSE panel."""
     rmse_unit: str = "m, rad"
     qps: tuple[str, ...] = QPS
     mass_scale: float = 2.0
@@ -120,7 +122,8 @@ STUDIES = {
                       extra_variants=tuple(("push", m) for m in EXTRA_PUSHES)),
     "biped5": Study("biped5", "Biped agents", "pdqp_gym/Biped5Step-v2", ("residual_ppo_step_v2",),
                     extra_variants=tuple(("push", m) for m in BIPED_EXTRA_PUSHES),
-                    every_success=True, rmse_unit="rad", name="ood_agents_biped5"),
+                    success_per_magnitude=True, success_panels=True, rmse_unit="rad",
+                    name="ood_agents_biped5"),
 }  # fmt: skip
 """The study of each robot."""
 
@@ -160,8 +163,8 @@ def degradation(table: pd.DataFrame) -> pd.DataFrame:
 
 def figure(table: pd.DataFrame, path: Path, study: Study = STUDIES[DEFAULT]) -> Path:
     """RMSE against magnitude, one panel per axis, one line per controller (QPs dashed), 95 % bands (cut at a
-    tenth of the mean); with ``every_success`` a success-rate panel under each."""
-    rows = 4 if study.every_success else 2
+    tenth of the mean); with ``success_panels`` a success-rate panel under each."""
+    rows = 4 if study.success_panels else 2
     fig, grid = plt.subplots(rows, 3, figsize=(15, 4.25 * rows))
     panels = grid.reshape(2, rows // 2, 3).transpose(1, 0, 2).reshape(rows // 2, 6)
     for col, axis in enumerate(robustness.AXES):
@@ -171,7 +174,7 @@ def figure(table: pd.DataFrame, path: Path, study: Study = STUDIES[DEFAULT]) -> 
             style = "--" if entry in study.qps else "-"
             mean, half = g["rmse_mean"], g["rmse_ci95"]  # on the log axis, a band ends at a tenth of the mean
             curves = [("rmse_mean", (mean - half).clip(lower=mean / 10), mean + half)]
-            if study.every_success:
+            if study.success_panels:
                 curves.append(("success_rate", g["success_low"], g["success_high"]))
             for ax, (y, low, high) in zip(panels[:, col], curves):
                 (line,) = ax.plot(g["magnitude"], g[y], style, marker="o", ms=3, label=entry)
@@ -182,7 +185,7 @@ def figure(table: pd.DataFrame, path: Path, study: Study = STUDIES[DEFAULT]) -> 
             ax.set_xlabel(robustness.AXES[axis][0])
             ax.set_ylabel(ylabel)
             ax.grid(True, which="both", alpha=0.3)
-        if study.every_success:
+        if study.success_panels:
             panels[1, col].set_ylim(-0.05, 1.05)
     fig.legend(*unique_legend(panels[0]), loc="lower center", ncol=5)
     fig.suptitle(f"{study.title} out of distribution ({short_env(study.env)}, mass scale "
@@ -194,10 +197,10 @@ def figure(table: pd.DataFrame, path: Path, study: Study = STUDIES[DEFAULT]) -> 
     return path
 
 
-def _cell(row, every_success: bool) -> str:
+def _cell(row, per_magnitude: bool) -> str:
     if not math.isfinite(row.ratio):
         return "–"
-    rates = row.successes if every_success else (row.success_rate,)
+    rates = row.successes if per_magnitude else (row.success_rate,)
     return f"{row.ratio:.2f}× ({' / '.join(f'{100 * s:.0f}' for s in rates)} %)"
 
 
@@ -222,12 +225,12 @@ def main() -> None:
     columns = list(robustness.AXES)
     wide = deg.pivot(index="entry", columns="axis", values="ratio").reindex(order)[columns]
     cells = deg.set_index(["entry", "axis"])
-    shown = {a: g.iloc[0].magnitudes if study.every_success else (g.iloc[0].magnitude,)
+    shown = {a: g.iloc[0].magnitudes if study.success_per_magnitude else (g.iloc[0].magnitude,)
              for a, g in deg.groupby("axis")}  # fmt: skip
     points = tables.pivot_table(index=["axis", "magnitude"], columns="entry", values="rmse_mean")
     below = {e: int((points[e] < points[ANCHOR]).sum()) for e in order}
     hits = results.groupby("controller")["limit_hits"].sum()
-    there = "success rate at each magnitude of the header" if study.every_success else "success there"
+    there = "success rate at each magnitude of the header" if study.success_per_magnitude else "success there"
     lines = [f"# {study.title} out of distribution", "",
              f"`{study.command}`: {short_env(study.env)}, mass scale {study.mass_scale:g}, seeds "
              f"{SEEDS[0]}–{SEEDS[-1]}, {len(results)} episodes.", "",
@@ -238,7 +241,7 @@ def main() -> None:
              "|---|---|" + "---|" * (len(columns) + 2)]  # fmt: skip
     nominal = deg.groupby("entry")["rmse_nominal"].first()
     for entry in order:
-        row = " | ".join(_cell(cells.loc[(entry, a)], study.every_success) for a in columns)
+        row = " | ".join(_cell(cells.loc[(entry, a)], study.success_per_magnitude) for a in columns)
         lines.append(f"| {entry} | {nominal[entry]:.4f} | {row} | {below[entry]}/{len(points)} | "
                      f"{hits[entry]} |")  # fmt: skip
     lines += ["", robustness.markdown(data).split("\n", 1)[1]]

@@ -37,7 +37,11 @@ def test_sweep_covers_every_axis_magnitude_and_the_extra_pushes(ood):
     assert sweep.seeds == ood.SEEDS and sweep.mass_scales == [2.0]
     assert sweep.controllers[:4] == ["mf_pdqp", "mb_pdqp", "io_qp", "robust_io_qp"]
     assert set(study.agents).isdisjoint(study.qps) and len(study.agents) == 6
-    assert study.command == "python benchmarks/ood_agents.py" and not study.every_success
+    assert (
+        study.command == "python benchmarks/ood_agents.py"
+        and not study.success_per_magnitude
+        and not study.success_panels
+    )
 
 
 def test_biped_sweep_is_the_honest_step_agent_next_to_the_qps_at_every_preset_point(ood):
@@ -72,7 +76,11 @@ def test_biped_sweep_is_the_honest_step_agent_next_to_the_qps_at_every_preset_po
     assert friction.model_error["coulomb_friction"] == pytest.approx(0.5)
     episodes, notes = sweep.plan()
     assert len(episodes) == 5 * 22 * 5 and notes == []
-    assert study.every_success and study.command == "python benchmarks/ood_agents.py --robot biped5"
+    assert (
+        study.success_per_magnitude
+        and study.success_panels
+        and study.command == "python benchmarks/ood_agents.py --robot biped5"
+    )
 
 
 def test_biped_study_runs_the_agents_listed_on_its_env_and_the_registered_qps(ood):
@@ -112,9 +120,9 @@ def test_degradation_is_the_furthest_magnitude_over_nominal(ood):
 def test_the_biped_cell_gives_the_success_rate_at_every_magnitude_the_cartpole_at_the_largest(ood):
     deg = ood.degradation(_axis_table()).set_index(["entry", "axis"])
     row = deg.loc[("a", "link_mass")]
-    assert ood._cell(row, every_success=True) == "4.00× (100 / 75 / 50 / 25 %)"
-    assert ood._cell(row, every_success=False) == "4.00× (25 %)"
-    assert ood._cell(row.copy().replace({4.0: float("nan")}), every_success=True) == "–"
+    assert ood._cell(row, per_magnitude=True) == "4.00× (100 / 75 / 50 / 25 %)"
+    assert ood._cell(row, per_magnitude=False) == "4.00× (25 %)"
+    assert ood._cell(row.copy().replace({4.0: float("nan")}), per_magnitude=True) == "–"
 
 
 @pytest.mark.parametrize(("robot", "height"), [("cartpole", 935), ("biped5", 1870)])
