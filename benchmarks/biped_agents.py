@@ -43,10 +43,11 @@ says how many steps it took).
 - ``residual_ppo_walk_clf_seed0``, ``_seed1`` and ``_seed2``: the walk in the ``clf`` mode (Choi et al., RSS
   2020: corrections to the CLF row of the model-based PD-QP, ``mb_pdqp`` with the nominal model), fixed
   before any of the three was trained. ``residual_ppo_walk_limitcost_seed*``'s command (two ``SubprocVecEnv``
-  envs, ``limit_hit_cost`` = 1) with ``--mode clf`` and 200 000 env steps (``residual_ppo_walk``'s budget):
-  a clf-mode run measured at 270 env steps/s on the 2 cores (16 384 steps in 60 s, about half the reference
-  mode's rate, since its episodes walk instead of falling early), so three of 552 960 steps would take 100
-  minutes. The curves compare with the reference mode's over the first 200 000 env steps. With a = 0 the mode
+  envs, ``limit_hit_cost`` = 1) with ``--mode clf`` and 200 000 env steps (``residual_ppo_walk``'s budget;
+  PPO ends on a whole rollout, so a run records 200 704 = 98 × 2 048): a clf-mode run measured at 270 env
+  steps/s on the 2 cores (16 384 steps in 60 s, about half the reference mode's rate: ``mb_pdqp`` evaluates
+  the nominal model's dynamics at every physics step), so three of 552 960 steps would take 100 minutes.
+  The curves compare with the reference mode's over the first 200 000 env steps. With a = 0 the mode
   is ``mb_pdqp`` alone, which already meets (a)-(c) against ``mf_pdqp``; the agent is also set against
   ``mb_pdqp`` itself, and it does not sit on the model-free PD-QP that the issue's walk goal names. Goals and
   ship rule as for the walk; all three seeds are reported. The three train side by side.

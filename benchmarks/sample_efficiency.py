@@ -946,6 +946,11 @@ def read_totals(study: Study) -> list[dict]:
     return rows
 
 
+def _times(q: float) -> str:
+    """A quotient as ``7.9×``, with 3 significant digits below 1 (``0.127×``)."""
+    return f"{q:.1f}×" if q >= 1 else f"{q:.3g}×"
+
+
 def compare(study: Study, other: Study) -> str:
     """Markdown: per mode and training seed that both studies trained, the env step of the first completed
     training episode under each, their quotient (``study`` / ``other``: how many times sooner ``other``
@@ -968,12 +973,14 @@ def compare(study: Study, other: Study) -> str:
             ratios.setdefault(r["mode"], []).append(q)
         cell = lambda v: f"{v:.0f}" if math.isfinite(v) else "none"  # noqa: E731
         lines.append(f"| {r['mode']} | {r['seed']} | {cell(x)} | {cell(y)} | "
-                     f"{f'{q:.1f}×' if math.isfinite(q) else '—'} | {r['completed_episodes']} | "
+                     f"{_times(q) if math.isfinite(q) else '—'} | {r['completed_episodes']} | "
                      f"{o['completed_episodes']} |")  # fmt: skip
     if len(lines) == 2:
         raise StudyError(f"{a} and {b} have no (mode, training seed) in common")
     text = "\n".join(lines)
-    spans = [f"- {m}: {min(q):.1f}–{max(q):.1f}× over {len(q)} seeds" for m, q in ratios.items()]
+    spans = [f"- {m}: {_times(q[0])} over 1 seed" if len(q) == 1 else
+             f"- {m}: {_times(min(q)).rstrip('×')}–{_times(max(q))} over {len(q)} seeds"
+             for m, q in ratios.items()]  # fmt: skip
     return text + ("\n\n" + "\n".join(spans) if spans else "")
 
 

@@ -76,8 +76,8 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
             and getattr(first.controller, "clock", None) is None
         )  # fmt: skip
         """Whether the robots step in lockstep with one law call; else each sub-env steps on its own (the
-        ``clf`` and ``io_residual`` modes and the CLF reward keep per-step terms this loop does not, and a
-        controller on the step clock keeps one robot's clock)."""
+        ``clf`` and ``io_residual`` modes, the CLF reward and a limit cost on the excess keep per-step terms
+        this loop does not, and a controller on the step clock keeps one robot's clock)."""
 
     def _step_rows(self, rows: list[int], actions: np.ndarray) -> list[Step]:
         if not rows:

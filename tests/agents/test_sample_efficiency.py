@@ -414,15 +414,23 @@ def test_compare_divides_the_first_completed_episodes_seed_by_seed(tmp_path, mon
 
     se.ra.write_csv(tmp_path / f"{arm.prefix}_training_safety.csv",
                     [row("clf", 0, 60000, 30), row("clf", 1, 80000, 10), row("raw", 0, float("nan"), 0),
-                     row("clf", 2, 50000, 5)])  # fmt: skip
+                     row("clf", 2, 50000, 5), row("reference", 0, 3000, 2)])  # fmt: skip
     se.ra.write_csv(tmp_path / f"{sac.prefix}_training_safety.csv",
-                    [row("clf", 0, 8000, 170), row("clf", 1, 5000, 160), row("raw", 0, 4000, 1)])  # fmt: skip
+                    [row("clf", 0, 8000, 170), row("clf", 1, 5000, 160), row("raw", 0, 4000, 1),
+                     row("reference", 0, 24000, 9), row("io_residual", 0, float("nan"), 0)])  # fmt: skip
     text = se.compare(arm, sac)
+    assert "| reference | 0 | 3000 | 24000 | 0.125× | 2 | 9 |" in text and text.endswith(
+        "- reference: 0.125× over 1 seed"
+    )
     assert "| clf | 0 | 60000 | 8000 | 7.5× | 30 | 170 |" in text
     assert "| clf | 1 | 80000 | 5000 | 16.0× | 10 | 160 |" in text
     assert "| raw | 0 | none | 4000 | — | 0 | 1 |" in text
     assert "| clf | 2 |" not in text  # SAC has no seed 2
-    assert text.endswith("- clf: 7.5–16.0× over 2 seeds")
+    assert "- clf: 7.5–16.0× over 2 seeds" in text
+    assert se.main(["compare", "--study", "arm", "--against", "arm_sac"]) == 0
+    with pytest.raises(SystemExit) as exit_info:  # argparse: compare without --against
+        se.main(["compare", "--study", "arm"])
+    assert exit_info.value.code == 2
     se.ra.write_csv(tmp_path / f"{sac.prefix}_training_safety.csv", [{"mode": "clf", "seed": 0, "falls": 3}])
     with pytest.raises(se.StudyError, match="predates its first_completed_at column"):
         se.compare(arm, sac)

@@ -53,33 +53,43 @@ def test_the_batched_law_refuses_the_modes_it_does_not_batch():
         env.close()
 
 
-@pytest.mark.parametrize(("env_id", "raw_pybullet"),
-                         [(ID, True), ("pdqp_gym/ArmTrackResidual-v0", False)])  # fmt: skip
-def test_the_limit_hit_cost_reaches_every_robot_of_the_vector_env(env_id, raw_pybullet):
-    """Plain torques at ±u_max (mode raw, actions ±1) sit at the limits: in lockstep, through both loops
-    (raw PyBullet calls on the cart-pole, base env steps on the arm), each robot's reward_limit_hits is
-    negative and equals its single env's."""
-    n, kwargs = 2, {"mode": "raw", "limit_hit_cost": 1.0}
+@pytest.mark.parametrize(("env_id", "steps", "raw_pybullet"),
+                         [(ID, 60, True), ("pdqp_gym/ArmTrackResidual-v0", 20, False)])  # fmt: skip
+def test_the_limit_hit_cost_reaches_every_robot_of_the_vector_env(env_id, steps, raw_pybullet):
+    """In lockstep, through both loops (raw PyBullet calls on the cart-pole, base env steps on the arm), each
+    robot's reward_limit_hits equals its single env's: plain torques (mode raw) with 70 % of the entries at
+    ±1, so shares lie strictly inside (−1, 0), and robots that end at different physics steps of one agent
+    step while others go on. After an end the vector env's autoreset (NEXT_STEP) is the sub-env's reset()
+    without a seed, as the single env's."""
+    n, kwargs = 3, {"mode": "raw", "limit_hit_cost": 1.0}
     vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+    rng = np.random.default_rng(3)
     try:
-        vec.reset(seed=5)
+        vec.reset(seed=3)
         for i, env in enumerate(singles):
-            env.reset(seed=5 + i)
-        assert vec.unwrapped.lockstep and (vec.unwrapped._raw_terms([0, 1]) is not None) is raw_pybullet
-        m = singles[0].action_space.shape[0]
-        charged = []
-        for step in range(3):
-            actions = np.where((np.arange(n * m).reshape(n, m) + step) % 2, 1.0, -1.0).astype(np.float32)
-            _, reward, terminated, truncated, info = vec.step(actions)
+            env.reset(seed=3 + i)
+        assert vec.unwrapped.lockstep and (vec.unwrapped._raw_terms([0, 1, 2]) is not None) is raw_pybullet
+        full, m = vec.unwrapped.substeps, singles[0].action_space.shape[0]
+        restart, partial, shrank = np.zeros(n, bool), 0, 0
+        for _ in range(steps):
+            a = rng.uniform(-1, 1, (n, m))
+            a = np.where(rng.random((n, m)) < 0.7, np.sign(a), a).astype(np.float32)
+            obs, reward, terminated, truncated, info = vec.step(a)
+            taken = []
             for i, env in enumerate(singles):
-                _, r, *_, single = env.step(actions[i])
-                assert reward[i] == pytest.approx(r, abs=1e-9)
+                if restart[i]:
+                    np.testing.assert_array_equal(obs[i], env.reset()[0])
+                    continue
+                _, r, t1, t2, single = env.step(a[i])
+                assert (terminated[i], truncated[i], info["substeps"][i]) == (t1, t2, single["substeps"])
                 assert info["reward_limit_hits"][i] == pytest.approx(single["reward_limit_hits"], abs=1e-12)
-                charged.append(single["reward_limit_hits"])
-            if (terminated | truncated).any():
-                break  # the vector env resets that robot with its own seed from here on
-        assert max(charged) < 0
+                assert reward[i] == pytest.approx(r, abs=1e-9)
+                partial += -1 < single["reward_limit_hits"] < 0
+                taken.append(single["substeps"])
+            shrank += len(set(taken)) > 1 and min(taken) < full
+            restart = terminated | truncated
+        assert partial and shrank  # shares inside (−1, 0); an agent step whose running robots shrank
     finally:
         vec.close()
         for env in singles:
