@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import sys
 from pathlib import Path
@@ -132,3 +133,7 @@ def test_the_biped_figure_adds_a_success_row_under_each_rmse_row(ood, tmp_path, 
     table = _axis_table().assign(rmse_ci95=0.01, success_low=0.0, success_high=1.0)
     path = ood.figure(table, tmp_path / "f.png", ood.STUDIES[robot])
     assert matplotlib.image.imread(path).shape[:2] == (height, 1650)  # 110 dpi: 2 or 4 rows of 4.25 in
+    # The panels follow success_panels alone, not the table's per-magnitude success.
+    study = dataclasses.replace(ood.STUDIES[robot], success_per_magnitude=robot == "cartpole")
+    path = ood.figure(table, tmp_path / "g.png", study)
+    assert matplotlib.image.imread(path).shape[:2] == (height, 1650)
