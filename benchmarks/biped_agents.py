@@ -51,6 +51,13 @@ says how many steps it took).
   is ``mb_pdqp`` alone, which already meets (a)-(c) against ``mf_pdqp``; the agent is also set against
   ``mb_pdqp`` itself, and it does not sit on the model-free PD-QP that the issue's walk goal names. Goals and
   ship rule as for the walk; all three seeds are reported. The three train side by side.
+- ``residual_sac_walk_seed0``, ``_seed1`` and ``_seed2``: SAC on the walk, fixed before any of the three was
+  trained. The reference mode with ``limit_hit_cost`` = 1 (``residual_ppo_walk_limitcost_seed*``'s env) and
+  SAC's documented defaults (those of ``benchmarks/sample_efficiency.py``'s SAC studies: 64×64, buffer
+  300 000, batch 256, 2 000 random steps first, one gradient step per env step), one env (SAC's one gradient
+  step per env step), 100 000 env steps (the SAC studies' budget; a SAC run on the biped's step took 828–1 561
+  s of a shared core for it), ``--max-minutes 150`` as a guard only. Goals and ship rule as for the walk; all
+  three seeds are reported. They train one after another, beside other runs.
 
 ``evaluate`` runs, in the harness's loop (the controller at every physics step of the base env, the
 same loop as ``benchmarks/residual_agents.py``), ``mf_pdqp``, ``mb_pdqp`` and the runs on
@@ -115,6 +122,9 @@ RUNS = {
     **{f"residual_ppo_walk_clf_seed{seed}": ("walk", [
         "--env", WALK_ENV, "--mode", "clf", "--seed", str(seed), "--steps", "200000",
         "--n-envs", "2", "--vec", "subproc", "--max-minutes", "150",
+        "--env-kwargs", '{"limit_hit_cost": 1.0}']) for seed in (0, 1, 2)},
+    **{f"residual_sac_walk_seed{seed}": ("walk", [
+        "--env", WALK_ENV, "--algo", "sac", "--seed", str(seed), "--steps", "100000", "--max-minutes", "150",
         "--env-kwargs", '{"limit_hit_cost": 1.0}']) for seed in (0, 1, 2)},
 }  # fmt: skip
 """name -> (task, the flags that differ from :data:`COMMON`; they come after it, so they override it)."""
@@ -336,9 +346,10 @@ WALK_SEEDS = {
     "tracking": {0: "residual_ppo_walk_long", **{s: f"residual_ppo_walk_long_seed{s}" for s in (1, 2)}},
     "limit-hit cost 1": {s: f"residual_ppo_walk_limitcost_seed{s}" for s in (0, 1, 2)},
     "clf mode, limit-hit cost 1": {s: f"residual_ppo_walk_clf_seed{s}" for s in (0, 1, 2)},
+    "SAC, limit-hit cost 1": {s: f"residual_sac_walk_seed{s}" for s in (0, 1, 2)},
 }
-"""Family (the reward, and the mode where it is not ``reference``) -> training seed -> run: the walks over
-training seeds (module docstring)."""
+"""Family (the reward, and the mode or algorithm where not ``reference`` or PPO) -> training seed -> run:
+the walks over training seeds (module docstring)."""
 
 
 def over_seeds(summary: list[dict]) -> str:
@@ -448,10 +459,9 @@ def figure() -> Path:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Biped5WalkResidual-v0, PPO over training seeds, by family (reward; mode if not reference): "
-                 "curve seeds "
-                 "9000–9003, mass scale ~ U(1, 3)\nmean and 95 % band; the last point is each run's final "
-                 "model", fontsize=10)  # fmt: skip
+    fig.suptitle("Biped5WalkResidual-v0 over training seeds, by family (reward; mode and algorithm if not "
+                 "reference and PPO): curve seeds 9000–9003,\nmass scale ~ U(1, 3); mean and 95 % band; the "
+                 "last point is each run's final model", fontsize=10)  # fmt: skip
     fig.tight_layout()
     out = FIGURES / "biped_agents_walk_seeds.png"
     fig.savefig(out, dpi=120)
