@@ -1,5 +1,5 @@
-"""Residual PPO on the honest bipeds: the walk (``Biped5WalkResidual-v0``) and one step
-(``Biped5StepResidual-v1``).
+"""Residual agents on the honest bipeds (PPO; SAC too on the walk): the walk (``Biped5WalkResidual-v0``)
+and one step (``Biped5StepResidual-v1``).
 
     python benchmarks/biped_agents.py train [--only NAME ...]   # pdqp-train runs, one after the other
     python benchmarks/biped_agents.py evaluate [--only walk|step]  # held-out seeds, tables, goals
@@ -8,8 +8,9 @@
     python benchmarks/biped_agents.py ship                      # the runs that meet their SHIP_RULE
 
 **Protocol, each run fixed before it was trained** (docs/residual_agents.md, "Round two on the honest
-biped"). Runs (:data:`RUNS`): PPO with the documented defaults (``pdqp_gym.agents.algorithms``: 64×64
-MLPs, n_steps 1024, batch 256, 10 epochs, γ = 0.98, λ = 0.95, lr 3e-4, clip 0.2, log σ₀ = −1), mode
+biped"). Runs (:data:`RUNS`), unless their entry below says otherwise: PPO with the documented defaults
+(``pdqp_gym.agents.algorithms``: 64×64 MLPs, n_steps 1024, batch 256, 10 epochs, γ = 0.98, λ = 0.95,
+lr 3e-4, clip 0.2, log σ₀ = −1), mode
 ``reference`` on the model-free PD-QP (its documented defaults, on the step clock), seed 0, one env
 (``--n-envs 1 --vec dummy --torch-threads 1``), mass scale ~ U(1, 3) per episode (the residual ids'
 default), 50 Hz agent, tracking reward of the residual view (σ = 0.1 rad), learning-curve seeds
@@ -209,6 +210,12 @@ def cases() -> list[tuple[str, float, int]]:
     return out + [("outside", m, s) for m in OUTSIDE["mass_scales"] for s in OUTSIDE["seeds"]]
 
 
+def algo(flags: list[str]) -> str:
+    """The algorithm of a run (its last ``--algo``; :data:`COMMON`'s PPO unless its flags override it)."""
+    full = [*COMMON, *flags]
+    return full[len(full) - 1 - full[::-1].index("--algo") + 1]
+
+
 def controllers(task: str, runs_dir: Path) -> dict:
     import gymnasium as gym
 
@@ -217,12 +224,12 @@ def controllers(task: str, runs_dir: Path) -> dict:
 
     env = gym.make(BASE_ENVS[task])
     out = {name: baselines.make(name, env) for name in CONTROLLERS}
-    for name, (run_task, _) in RUNS.items():
+    for name, (run_task, flags) in RUNS.items():
         path = runs_dir / name / "model.zip"
         if run_task != task:
             continue
         if path.is_file():
-            out[name] = make_controller(f"residual_ppo:{path}", env)
+            out[name] = make_controller(f"residual_{algo(flags)}:{path}", env)
         else:
             print(f"{name}: no model at {path}; skipped (run `train` first)")
     env.close()

@@ -184,3 +184,10 @@ def test_kept_episodes_compares_nan_as_nan_and_refuses_a_controller_it_did_not_s
     _write_episodes(tmp_path / "biped_agents_walk_episodes.csv", without_mb)
     with pytest.raises(RuntimeError, match="mb_pdqp's episodes differ .* evaluate those runs again"):
         ba.kept_rows("walk", fresh)
+
+
+def test_each_run_is_loaded_with_its_own_algorithm():
+    """A run's algorithm is its flags' --algo over COMMON's PPO: the SAC walks load as SAC agents."""
+    assert ba.algo(ba.RUNS["residual_sac_walk_seed1"][1]) == "sac"
+    assert ba.algo(ba.RUNS["residual_ppo_walk_clf_seed1"][1]) == "ppo"
+    assert ba.algo([]) == "ppo" and ba.algo(["--algo", "td3"]) == "td3"
