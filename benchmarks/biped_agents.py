@@ -590,7 +590,7 @@ def training_record(task: str, runs_dir: Path) -> str:
              "|" + "---|" * 11]  # fmt: skip
     for r in ordered:
         if r["task"] == task:
-            safety = (r.get(k) or "—" for k in SAFETY_FIELDS)
+            safety = ("—" if r.get(k) in (None, "") else r[k] for k in SAFETY_FIELDS)  # 0 is a count
             cells = [r["run"], r["env_steps"], r["train_wall_s"], r["whole_run_s"],
                      f"{r['load_before']} → {r['load_after']}", r["training_episodes"],
                      r["mean_episode_length"], *safety]  # fmt: skip

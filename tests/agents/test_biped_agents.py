@@ -151,7 +151,7 @@ def test_the_training_record_outlives_the_run_folder(tmp_path, monkeypatch):
     (run / "training_safety.csv").write_text(  # two training episodes, one failed
         "timesteps,env,agent_steps,physics_steps,torque_limit_joint_steps,contact_violations,"
         "joint_range_violations,clf_relaxed_agent_steps,delta_max,termination_reason,failed\n"
-        "300,0,300,6000,2400,10,0,0,0.0,time_limit,True\n800,0,500,10000,800,0,0,0,0.0,walked,False\n"
+        "300,0,300,6000,2400,10,0,0,0.0,slip,True\n800,0,500,10000,800,0,0,0,0.0,walked,False\n"
     )
     monkeypatch.setattr(metadata, "read", lambda path: {"timesteps": 552960, "train_wall_s": 1750.25})
     text = ba.training_record("walk", tmp_path / "runs")
@@ -159,9 +159,9 @@ def test_the_training_record_outlives_the_run_folder(tmp_path, monkeypatch):
         "| residual_ppo_walk_long | 553908 | 1961.4 | 2118 | 3.20 → 1.88 | 1468 | 377.0 | — | — | — | — |"
         in text
     )
-    # 3 200 of 4 × 16 000 joint-steps at a limit: 5.00 %
+    # 3 200 of 4 × 16 000 joint-steps at a limit: 5.00 %; the failed episode slipped: 0 at the horizon
     assert (
-        "| residual_ppo_walk_long_seed1 | 552960 | 1750.2 | 1800 | 2.0 → 2.1 | 2 | 400.0 | 1 | 1 | 5.00 | "
+        "| residual_ppo_walk_long_seed1 | 552960 | 1750.2 | 1800 | 2.0 → 2.1 | 2 | 400.0 | 1 | 0 | 5.00 | "
         "10 |" in text
     )
     rows = list(csv.DictReader((tmp_path / "biped_agents_training.csv").open()))
