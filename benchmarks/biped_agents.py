@@ -440,7 +440,7 @@ def figure() -> Path:
     lines = pm.curve_line_rows(WALK_ENV, ("mf_pdqp", "mb_pdqp"))
     panels = [("rmse_mean", "output RMSE [rad], mean of 4 episodes", True, math.inf),
               ("failures", "episodes that did not walk 20 steps (of 4)", False, 4.0),
-              ("limit_hit_steps", "physics steps at a limit (any input; Σ over 4 episodes)", True,
+              ("limit_hit_steps", "physics steps at a limit\n(any input; Σ over 4 episodes)", True,
                math.inf)]  # fmt: skip
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
     for i, (family, curves) in enumerate(families.items()):
@@ -465,11 +465,11 @@ def figure() -> Path:
         if log:
             ax.set_yscale("log")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    fig.suptitle("Biped5WalkResidual-v0 over training seeds, by family (reward; mode and algorithm if not "
-                 "reference and PPO): curve seeds 9000–9003,\nmass scale ~ U(1, 3); mean and 95 % band; the "
+    axes[0].legend(fontsize=7, loc="center right")
+    fig.suptitle("Biped5WalkResidual-v0 over training seeds, by family (reward; mode and algorithm where not "
+                 "reference and PPO)\ncurve seeds 9000–9003, mass scale ~ U(1, 3); mean and 95 % band; the "
                  "last point is each run's final model", fontsize=10)  # fmt: skip
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.9))
     out = FIGURES / "biped_agents_walk_seeds.png"
     fig.savefig(out, dpi=120)
     plt.close(fig)

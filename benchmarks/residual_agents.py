@@ -579,8 +579,11 @@ def write_data_readme() -> None:
         "observation has no step clock).",
         "The agents trained on the honest views (`benchmarks/biped_agents.py`) are shipped only when they",
         'meet that script\'s ship rule; docs/residual_agents.md ("Round two on the honest biped") says',
-        "which: `residual_ppo_step_v2` (on `Biped5StepResidual-v1`, listed on `Biped5Step-v2` only) meets",
-        "it; the walk agent does not and is not shipped.",
+        "which: `residual_ppo_step_v2` (on `Biped5StepResidual-v1`, listed on `Biped5Step-v2` only) and the",
+        "three walks in the `clf` mode, `residual_ppo_walk_clf_seed0`, `_seed1` and `_seed2` (on",
+        "`Biped5WalkResidual-v0`, listed on `Biped5Walk-v0` only; corrections of the model-based PD-QP's CLF",
+        "row), meet it; the walks in the reference mode (the residual on the model-free PD-QP) do not and",
+        "are not shipped.",
         "",
         "| robot | name | command | seed | env steps | training wall-clock [s] | load (1/5/15 min) | "
         "size [KiB] |",
