@@ -3,6 +3,7 @@ sensor noise, next to the QPs they sit on, for the cart-pole or the biped.
 
     python benchmarks/ood_agents.py [--robot cartpole] [--workers 2] [--out pdqp-results/ood_agents]
     python benchmarks/ood_agents.py --robot biped5 [--workers 2] [--out pdqp-results/ood_agents_biped5]
+    python benchmarks/ood_agents.py --robot biped5_walk [--workers 2]  # pdqp-results/ood_agents_biped5_walk
 
 Each robot is one :class:`Study` (:data:`STUDIES`): an env, the QPs (``mf_pdqp``, ``mb_pdqp``, ``io_qp``,
 ``robust_io_qp``), the shipped agents evaluated there, mass scale 2 and the variants beyond the preset's.
@@ -35,13 +36,20 @@ A step that is not completed is a failure, so the degradation
 table gives the success rate (the env's ``is_success``: a completed honest step) at every magnitude of
 each axis, not only at the largest.
 
+``biped5_walk``: ``Biped5Walk-v0`` (floating base, PyBullet contact) walking 5 steps (the robustness preset's
+walk length, :data:`WALK_STEPS`; the agents trained on 20-step walks), and the three shipped walk agents of
+the ``clf`` mode (``residual_ppo_walk_clf_seed0``–``2``, trained on ``Biped5WalkResidual-v0``, whose base env
+this is). The biped's axes, extra pushes and success table as for ``biped5``; a success is a walk of the 5
+steps. The push at t = 0.1 s falls in the first step.
+
 Seeds 10000–10004: never used in training (the agents trained on seeds 0…, their learning curves used
 9000–9003). The sweep runs through ``pdqp-eval``'s runner, so a killed run resumes where it stopped.
 
-It writes into ``docs/figures/``, ``<robot>`` being ``cartpole`` or ``biped5``: ``ood_agents_<robot>.md``
-(the per-axis tables of :func:`pdqp_gym.evaluation.robustness.markdown` and, first, the degradation
-table: the mean RMSE at each axis's largest magnitude divided by the same controller's nominal RMSE,
-and the success rate there, or for the biped at each magnitude of the column's header),
+It writes into ``docs/figures/``, ``<robot>`` being ``cartpole``, ``biped5`` or ``biped5_walk``:
+``ood_agents_<robot>.md`` (the per-axis tables of :func:`pdqp_gym.evaluation.robustness.markdown` and,
+first, the degradation table: the mean RMSE at each axis's largest magnitude divided by the same
+controller's nominal RMSE, and the success rate there, or for the biped at each magnitude of the column's
+header),
 ``ood_agents_<robot>.png`` (RMSE against magnitude, one panel per axis, one line per controller, 95 %
 t-bands over the seeds; for the biped also the success rate, 95 % Wilson bands) and
 ``ood_agents_<robot>_episodes.csv`` (the sweep's ``results.csv``). The degradation table also counts the
@@ -78,6 +86,8 @@ ANCHOR = "mf_pdqp"
 SEEDS = [10000, 10001, 10002, 10003, 10004]
 EXTRA_PUSHES = (0.5, 1.0, 2.0)
 """Push magnitudes Δv [m/s] beyond the robustness preset's (0.05–0.2), which barely move the cart-pole."""
+WALK_STEPS = 5
+"""Steps per walk of the ``biped5_walk`` study (the robustness preset's)."""
 BIPED_EXTRA_PUSHES = (0.3, 0.5, 0.7, 1.0)
 """The biped's pushes beyond the preset's [m/s]: from the preset's largest, at which the agent still completes
 every step, to 1 m/s, at which no controller did in a probe."""
@@ -102,6 +112,8 @@ class Study:
     rmse_unit: str = "m, rad"
     qps: tuple[str, ...] = QPS
     mass_scale: float = 2.0
+    env_kwargs: tuple[tuple[str, object], ...] = ()
+    """Keyword arguments of the env (pairs), e.g. the walk's length."""
     name: str = "ood_agents"
     """The sweep's name, and the default results folder's."""
 
@@ -124,6 +136,11 @@ STUDIES = {
                     extra_variants=tuple(("push", m) for m in BIPED_EXTRA_PUSHES),
                     success_per_magnitude=True, success_panels=True, rmse_unit="rad",
                     name="ood_agents_biped5"),
+    "biped5_walk": Study("biped5_walk", "Biped walk agents", "pdqp_gym/Biped5Walk-v0",
+                         tuple(f"residual_ppo_walk_clf_seed{s}" for s in (0, 1, 2)),
+                         extra_variants=tuple(("push", m) for m in BIPED_EXTRA_PUSHES),
+                         success_per_magnitude=True, success_panels=True, rmse_unit="rad",
+                         env_kwargs=(("target_steps", WALK_STEPS),), name="ood_agents_biped5_walk"),
 }  # fmt: skip
 """The study of each robot."""
 
@@ -136,6 +153,7 @@ def sweep(study: Study = STUDIES[DEFAULT]) -> Sweep:
         envs=[study.env],
         mass_scales=[study.mass_scale],
         seeds=list(SEEDS),
+        env_kwargs={short_env(study.env): dict(study.env_kwargs)} if study.env_kwargs else {},
         variants=robustness.variants(envs=(study.env,))
         + [robustness.variant(axis, m, study.env) for axis, m in study.extra_variants],
     )

@@ -93,6 +93,17 @@ def test_biped_study_runs_the_agents_listed_on_its_env_and_the_registered_qps(oo
     assert not registry.listed_on("residual_ppo", "biped5", study.env)  # a Biped5Step-v1 agent
 
 
+def test_walk_study_runs_the_shipped_clf_walks_on_5_step_walks(ood):
+    study = ood.STUDIES["biped5_walk"]
+    listed = [c for c in controllers.available("biped5", study.env) if c.startswith(registry.PREFIX)]
+    assert list(study.agents) == listed == [f"residual_ppo_walk_clf_seed{s}" for s in (0, 1, 2)]
+    assert all(registry.trained_on(a, "biped5") == study.env for a in study.agents)
+    sweep = ood.sweep(study)
+    assert sweep.env_kwargs == {"Biped5Walk-v0": {"target_steps": 5}} and sweep.envs == [study.env]
+    assert study.command == "python benchmarks/ood_agents.py --robot biped5_walk"
+    assert ood.sweep(ood.STUDIES["biped5"]).env_kwargs == {}
+
+
 def _axis_table() -> pd.DataFrame:
     rows = []
     for axis in robustness.AXES:
