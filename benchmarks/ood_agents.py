@@ -53,9 +53,9 @@ header),
 ``ood_agents_<robot>.png`` (RMSE against magnitude, one panel per axis, one line per controller, 95 %
 t-bands over the seeds; for the biped also the success rate, 95 % Wilson bands) and
 ``ood_agents_<robot>_episodes.csv`` (the sweep's ``results.csv``). The degradation table also counts the
-points (axis × magnitude) at which a controller's mean RMSE is below ``mf_pdqp``'s, the QP the agents
-were trained on. The last line printed is the anchor comparison: the number of axes on which each agent
-degrades less (smaller ratio) than ``mf_pdqp``.
+points (axis × magnitude) at which a controller's mean RMSE is below the anchor's, the QP the agents sit
+on (``Study.anchor``: ``mf_pdqp``; ``mb_pdqp`` for the walk's ``clf`` agents). The last line printed is the
+anchor comparison: the number of axes on which each agent degrades less (smaller ratio) than the anchor.
 """
 
 from __future__ import annotations
@@ -75,6 +75,7 @@ import pandas as pd  # noqa: E402
 
 from pdqp_gym.evaluation import robustness  # noqa: E402
 from pdqp_gym.evaluation.plots import unique_legend  # noqa: E402
+from pdqp_gym.evaluation.presets import QUICK_WALK_STEPS  # noqa: E402
 from pdqp_gym.evaluation.runner import run_sweep  # noqa: E402
 from pdqp_gym.evaluation.spec import Sweep, short_env  # noqa: E402
 from pdqp_gym.evaluation.storage import CONFIGS, load_results, read_configs  # noqa: E402
@@ -82,12 +83,11 @@ from pdqp_gym.evaluation.storage import CONFIGS, load_results, read_configs  # n
 ROOT = Path(__file__).resolve().parent.parent
 FIGURES = ROOT / "docs" / "figures"
 QPS = ("mf_pdqp", "mb_pdqp", "io_qp", "robust_io_qp")
-ANCHOR = "mf_pdqp"
 SEEDS = [10000, 10001, 10002, 10003, 10004]
 EXTRA_PUSHES = (0.5, 1.0, 2.0)
 """Push magnitudes Δv [m/s] beyond the robustness preset's (0.05–0.2), which barely move the cart-pole."""
-WALK_STEPS = 5
-"""Steps per walk of the ``biped5_walk`` study (the robustness preset's)."""
+WALK_STEPS = QUICK_WALK_STEPS
+"""Steps per walk of the ``biped5_walk`` study (the robustness preset's, which is the quick preset's)."""
 BIPED_EXTRA_PUSHES = (0.3, 0.5, 0.7, 1.0)
 """The biped's pushes beyond the preset's [m/s]: from the preset's largest, at which the agent still completes
 every step, to 1 m/s, at which no controller did in a probe."""
@@ -114,6 +114,9 @@ class Study:
     mass_scale: float = 2.0
     env_kwargs: tuple[tuple[str, object], ...] = ()
     """Keyword arguments of the env (pairs), e.g. the walk's length."""
+    anchor: str = "mf_pdqp"
+    """The QP the agents sit on: the degradation table's "points below" column and the last line compare
+    with it."""
     name: str = "ood_agents"
     """The sweep's name, and the default results folder's."""
 
@@ -140,7 +143,8 @@ STUDIES = {
                          tuple(f"residual_ppo_walk_clf_seed{s}" for s in (0, 1, 2)),
                          extra_variants=tuple(("push", m) for m in BIPED_EXTRA_PUSHES),
                          success_per_magnitude=True, success_panels=True, rmse_unit="rad",
-                         env_kwargs=(("target_steps", WALK_STEPS),), name="ood_agents_biped5_walk"),
+                         env_kwargs=(("target_steps", WALK_STEPS),), anchor="mb_pdqp",
+                         name="ood_agents_biped5_walk"),
 }  # fmt: skip
 """The study of each robot."""
 
@@ -246,16 +250,18 @@ def main() -> None:
     shown = {a: g.iloc[0].magnitudes if study.success_per_magnitude else (g.iloc[0].magnitude,)
              for a, g in deg.groupby("axis")}  # fmt: skip
     points = tables.pivot_table(index=["axis", "magnitude"], columns="entry", values="rmse_mean")
-    below = {e: int((points[e] < points[ANCHOR]).sum()) for e in order}
+    anchor = study.anchor
+    below = {e: int((points[e] < points[anchor]).sum()) for e in order}
     hits = results.groupby("controller")["limit_hits"].sum()
     there = "success rate at each magnitude of the header" if study.success_per_magnitude else "success there"
     lines = [f"# {study.title} out of distribution", "",
              f"`{study.command}`: {short_env(study.env)}, mass scale {study.mass_scale:g}, seeds "
-             f"{SEEDS[0]}–{SEEDS[-1]}, {len(results)} episodes.", "",
+             f"{SEEDS[0]}–{SEEDS[-1]}, {len(results)} episodes"
+             + "".join(f", {k} = {v}" for k, v in study.env_kwargs) + ".", "",
              f"## Degradation: mean RMSE at the axis's largest magnitude / nominal mean RMSE ({there})", "",
              "| controller | nominal RMSE | "
              + " | ".join(f"{a} ({' / '.join(f'{m:g}' for m in shown[a])})" for a in columns)
-             + f" | points below {ANCHOR} | limit joint-steps, all points |",
+             + f" | points below {anchor} | limit joint-steps, all points |",
              "|---|---|" + "---|" * (len(columns) + 2)]  # fmt: skip
     nominal = deg.groupby("entry")["rmse_nominal"].first()
     for entry in order:
@@ -270,8 +276,8 @@ def main() -> None:
     shutil.copy(out / "results.csv", FIGURES / f"{stem}_episodes.csv")
 
     print("\n".join(lines[2 : 8 + len(order)]))
-    better = {a: int((wide.loc[a] < wide.loc[ANCHOR]).sum()) for a in study.agents}
-    print(f"axes (of {len(robustness.AXES)}) on which each agent degrades less than {ANCHOR}: "
+    better = {a: int((wide.loc[a] < wide.loc[anchor]).sum()) for a in study.agents}
+    print(f"axes (of {len(robustness.AXES)}) on which each agent degrades less than {anchor}: "
           + ", ".join(f"{a} {n}" for a, n in better.items()))  # fmt: skip
 
 

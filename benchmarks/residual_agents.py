@@ -557,10 +557,11 @@ def write_data_readme() -> None:
         'controller with `pdqp_gym.agents.make_controller("<name>", env)` or',
         "`pdqp-eval --controllers mf_pdqp,<name>`. Names ending in `_torque` add the residual to the QP's",
         "output; `_raw` is a plain SB3 agent on raw torques (no QP); the others filter it through the QP.",
-        "The names `_clf` (Choi et al., RSS 2020: corrections of the model-based PD-QP's CLF row),",
+        "The cart-pole's `_clf` (Choi et al., RSS 2020: corrections of the model-based PD-QP's CLF row),",
         "`_io_residual` (Castañeda et al., L4DC 2020: an additive correction on IO linearisation) and",
         "`_raw_clfreward` (the plain agent with the CLF-RL reward) were trained and shipped by",
         "`python benchmarks/published_modes.py train` and `ship` (docs/residual_agents.md, round two).",
+        "A command that repeats a flag ran with its last value (argparse), e.g. the walks' `--mode clf`.",
         "",
         "Each `<name>.zip` has its portable export, `<name>.policy.json` + `<name>.policy.npz`, written by",
         "`python benchmarks/residual_agents.py export`: the weights and the forward pass, which",
@@ -582,8 +583,8 @@ def write_data_readme() -> None:
         "which: `residual_ppo_step_v2` (on `Biped5StepResidual-v1`, listed on `Biped5Step-v2` only) and the",
         "three walks in the `clf` mode, `residual_ppo_walk_clf_seed0`, `_seed1` and `_seed2` (on",
         "`Biped5WalkResidual-v0`, listed on `Biped5Walk-v0` only; corrections of the model-based PD-QP's CLF",
-        "row), meet it; the walks in the reference mode (the residual on the model-free PD-QP) do not and",
-        "are not shipped.",
+        "row), meet it; the PPO walks in the reference mode (the residual on the model-free PD-QP) do not",
+        "and are not shipped.",
         "",
         "| robot | name | command | seed | env steps | training wall-clock [s] | load (1/5/15 min) | "
         "size [KiB] |",
@@ -596,7 +597,12 @@ def write_data_readme() -> None:
                      f"{e['train_wall_s']} | {e['load_before']} | {e['bytes'] / 1024:.0f} |")  # fmt: skip
     notes = sorted({json.loads(p.read_text()).get("note", "") for p in notes_files} - {""})
     if notes:
-        lines += ["", *(f"Note on the biped agents: {n}." for n in notes)]
+        named = lambda n: ", ".join(  # noqa: E731
+            f"`{json.loads(p.read_text())['name']}`"
+            for p in notes_files
+            if json.loads(p.read_text()).get("note") == n
+        )
+        lines += ["", *(f"Note on {named(n)}: {n}." for n in notes)]
     (DATA / "README.md").write_text("\n".join(lines) + "\n")
 
 

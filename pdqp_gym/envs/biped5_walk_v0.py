@@ -136,8 +136,9 @@ class Biped5WalkEnv(PyBulletRobotEnv):
     current stance leg (``residual_features``); ``reference`` is the gait, whose name selects the
     controllers' documented defaults (the walking gait's: ``pdqp_gym.baselines.defaults.BIPED5_WALK``,
     with the model-free PD-QP on the step clock). The v1 learned agents were trained on
-    ``Biped5Step-v1``: evaluation lists them there only (``lists_shipped_agents``); no shipped agent was
-    trained on the walk.
+    ``Biped5Step-v1``: evaluation lists them there only (``lists_shipped_agents``). The walk's shipped
+    agents, ``residual_ppo_walk_clf_seed0``–``2`` (the ``clf`` mode, ``Biped5WalkResidual-v0``), are listed on
+    this env only.
 
     ## Arguments
     ``gait`` (a ``Biped5Gait`` with a periodic step; default ``walking_gait()``), ``friction`` μ (0.8),

@@ -111,7 +111,7 @@ def test_numpy_forward_pass_equals_sb3_predict_on_10000_observations(robot, name
     observation is clipped to ±10, so no env input is wider)."""
     model = sb3_models[(robot, name)]
     _, policy = portable.read(shipped_path(name, robot))
-    # a cart-pole episode has 500 queries, a biped step 8-21, a 20-step walk about 460, an arm episode 500
+    # a cart-pole episode has 500 queries, a biped step 8-21, a 20-step walk about 430, an arm episode 500
     # or fewer (a limit ends it)
     walk = trained_on(name, robot) == "pdqp_gym/Biped5Walk-v0"
     seeds = range(1) if walk else {"cartpole": range(2), "biped5": range(20)}.get(robot, range(10))

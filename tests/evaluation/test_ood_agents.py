@@ -102,6 +102,8 @@ def test_walk_study_runs_the_shipped_clf_walks_on_5_step_walks(ood):
     assert sweep.env_kwargs == {"Biped5Walk-v0": {"target_steps": 5}} and sweep.envs == [study.env]
     assert study.command == "python benchmarks/ood_agents.py --robot biped5_walk"
     assert ood.sweep(ood.STUDIES["biped5"]).env_kwargs == {}
+    assert sweep.env_kwargs_for(study.env) == {"target_steps": 5}
+    assert study.anchor == "mb_pdqp" and ood.STUDIES["biped5"].anchor == "mf_pdqp"  # the QP under the agents
 
 
 def _axis_table() -> pd.DataFrame:

@@ -232,6 +232,11 @@ def test_shipped_agents_are_listed_on_their_own_task_family_only():
     assert listed_on("residual_ppo", "biped5", "pdqp_gym/Biped5Step-v0")
     assert not listed_on("residual_ppo", "biped5", "pdqp_gym/Biped5Step-v2")
     assert not listed_on("residual_ppo", "biped5", "pdqp_gym/Biped5Walk-v0")
+    # The walk's clf-mode agents: on the walk only.
+    assert trained_on("residual_ppo_walk_clf_seed0", "biped5") == "pdqp_gym/Biped5Walk-v0"
+    assert listed_on("residual_ppo_walk_clf_seed0", "biped5", "pdqp_gym/Biped5Walk-v0")
+    assert not listed_on("residual_ppo_walk_clf_seed0", "biped5", "pdqp_gym/Biped5Step-v2")
+    assert not listed_on("residual_ppo_walk_clf_seed0", "biped5", "pdqp_gym/Biped5Step-v1")
     # An unknown name has no export: listed by the env's own flag only.
     assert trained_on("no_such_agent", "biped5") is None
     assert not listed_on("no_such_agent", "biped5", "pdqp_gym/Biped5Step-v2")
