@@ -177,6 +177,29 @@ def _check_trained_for(meta: dict[str, Any], env: Any, path: Any) -> None:
                          f"{env.action_space.shape}")  # fmt: skip
 
 
+def _warn_other_task(meta: dict[str, Any], env: Any, path: Any) -> None:
+    """A warning naming both envs when ``env`` is not the base env the agent trained on nor of its task
+    family (the envs that all list shipped agents, :func:`listed_on`): e.g. a walk agent on the one step,
+    whose observation and reference agree, so that nothing else tells them apart."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    from pdqp_gym.wrappers.registration import RESIDUAL_BASES
+
+    trained = RESIDUAL_BASES.get(meta.get("env_id"))
+    here = env_name(env)
+    if trained is None or here == trained or here not in gym.registry:
+        return
+
+    def lists(env_id: str) -> bool:
+        entry = gym.spec(env_id).entry_point
+        return bool((load_env_creator(entry) if isinstance(entry, str) else entry).lists_shipped_agents)
+
+    if not (lists(here) and lists(trained)):
+        warnings.warn(f"{path} was trained on {trained} (through {meta['env_id']}); this env is {here}: "
+                      "the agent runs off its training task", stacklevel=4)  # fmt: skip
+
+
 def _layout_difference(trained: list[str], env: list[str]) -> str:
     """Where two observation layouts first differ, for an error message."""
     for i, (a, b) in enumerate(zip(trained, env)):
@@ -256,6 +279,8 @@ def make_controller(spec: str, env: Any, trust: bool = False):
     if repr(observation.reference) != cfg["reference"]:
         warnings.warn(f"{path} was trained on reference {cfg['reference']}, the env tracks "
                       f"{observation.reference!r}", stacklevel=3)  # fmt: skip
+    else:
+        _warn_other_task(meta, env, path)
     # The phase entry is t / (the training horizon) whatever the env's horizon: a shorter or
     # longer evaluation episode shows the policy the same time signal it learned on.
     observation.horizon = float(saved_obs["horizon"])

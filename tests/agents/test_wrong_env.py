@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import pytest
 
 import pdqp_gym  # noqa: F401
@@ -90,3 +92,19 @@ def test_honest_step_agent_runs_on_the_env_it_was_trained_for(envs):
     ctrl.reset()
     u = ctrl(info["t"], info["q"], info["qd"])
     assert u.shape == (4,) and bool((abs(u) <= env.unwrapped.u_max + 1e-12).all())
+
+
+@pytest.mark.parametrize(
+    ("name", "env_id", "trained"),
+    [("residual_ppo_walk_clf_seed0", "pdqp_gym/Biped5Step-v2", "pdqp_gym/Biped5Walk-v0"),
+     ("residual_ppo_step_v2", "pdqp_gym/Biped5Walk-v0", "pdqp_gym/Biped5Step-v2")],
+)  # fmt: skip
+def test_a_biped_agent_on_the_other_honest_task_warns_naming_both_envs(envs, name, env_id, trained):
+    """The walk and the one step share the gait, the observation and the spaces, so the agent loads; a
+    warning names the env it trained on and this one. On its own env it loads without one."""
+    expected = f"trained on {trained} .*; this env is {env_id}: the agent runs off"
+    with pytest.warns(UserWarning, match=expected):
+        make_controller(name, envs(env_id))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make_controller(name, envs(trained))
