@@ -101,17 +101,17 @@ def listed_on(name: str, robot: str, env_id: str) -> bool:
     regulation and tracking, or the pinned ``Biped5Step-v0`` and ``-v1``). So an agent trained on the
     honest ``Biped5Step-v2`` is listed there only, and the ``Biped5Step-v1`` agents are not listed on it.
     """
+    base = trained_on(name, robot)
+    return base == env_id or (_lists_shipped(env_id) and (base is None or _lists_shipped(base)))
+
+
+def _lists_shipped(env_id: str) -> bool:
+    """A registered env class's ``lists_shipped_agents`` flag (shared by the envs of one task family)."""
     import gymnasium as gym
     from gymnasium.envs.registration import load_env_creator
 
-    def lists(env: str) -> bool:
-        entry = gym.spec(env).entry_point
-        return bool((load_env_creator(entry) if isinstance(entry, str) else entry).lists_shipped_agents)
-
-    base = trained_on(name, robot)
-    if base == env_id:
-        return True
-    return lists(env_id) and (base is None or lists(base))
+    entry = gym.spec(env_id).entry_point
+    return bool((load_env_creator(entry) if isinstance(entry, str) else entry).lists_shipped_agents)
 
 
 def parse_spec(spec: str) -> tuple[str, str | None, str | None]:
@@ -182,7 +182,6 @@ def _warn_other_task(meta: dict[str, Any], env: Any, path: Any) -> None:
     family (the envs that all list shipped agents, :func:`listed_on`): e.g. a walk agent on the one step,
     whose observation and reference agree, so that nothing else tells them apart."""
     import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
 
     from pdqp_gym.wrappers.registration import RESIDUAL_BASES
 
@@ -190,12 +189,7 @@ def _warn_other_task(meta: dict[str, Any], env: Any, path: Any) -> None:
     here = env_name(env)
     if trained is None or here == trained or here not in gym.registry:
         return
-
-    def lists(env_id: str) -> bool:
-        entry = gym.spec(env_id).entry_point
-        return bool((load_env_creator(entry) if isinstance(entry, str) else entry).lists_shipped_agents)
-
-    if not (lists(here) and lists(trained)):
+    if not (_lists_shipped(here) and _lists_shipped(trained)):
         warnings.warn(f"{path} was trained on {trained} (through {meta['env_id']}); this env is {here}: "
                       "the agent runs off its training task", stacklevel=4)  # fmt: skip
 

@@ -213,7 +213,7 @@ def cases() -> list[tuple[str, float, int]]:
 def algo(flags: list[str]) -> str:
     """The algorithm of a run (its last ``--algo``; :data:`COMMON`'s PPO unless its flags override it)."""
     full = [*COMMON, *flags]
-    return full[len(full) - 1 - full[::-1].index("--algo") + 1]
+    return full[len(full) - full[::-1].index("--algo")]  # the value after the last --algo
 
 
 def controllers(task: str, runs_dir: Path) -> dict:

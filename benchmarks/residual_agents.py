@@ -590,19 +590,18 @@ def write_data_readme() -> None:
         "size [KiB] |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    notes_files = sorted(p for p in DATA.glob("*/*.json") if not p.name.endswith(".policy.json"))
-    for path in notes_files:
-        e = json.loads(path.read_text())
+    entries = [
+        json.loads(p.read_text())
+        for p in sorted(DATA.glob("*/*.json"))
+        if not p.name.endswith(".policy.json")
+    ]
+    for e in entries:
         lines.append(f"| {e['robot']} | `{e['name']}` | `{e['command']}` | {e['seed']} | {e['env_steps']} | "
                      f"{e['train_wall_s']} | {e['load_before']} | {e['bytes'] / 1024:.0f} |")  # fmt: skip
-    notes = sorted({json.loads(p.read_text()).get("note", "") for p in notes_files} - {""})
-    if notes:
-        named = lambda n: ", ".join(  # noqa: E731
-            f"`{json.loads(p.read_text())['name']}`"
-            for p in notes_files
-            if json.loads(p.read_text()).get("note") == n
-        )
-        lines += ["", *(f"Note on {named(n)}: {n}." for n in notes)]
+    notes = sorted({e.get("note", "") for e in entries} - {""})
+    for n in notes:
+        named = ", ".join(f"`{e['name']}`" for e in entries if e.get("note") == n)
+        lines += ["", f"Note on {named}: {n}."]
     (DATA / "README.md").write_text("\n".join(lines) + "\n")
 
 

@@ -963,6 +963,7 @@ def compare(study: Study, other: Study) -> str:
     lines = [f"| mode | training seed | first completed at ({a}) | ({b}) | {a} / {b} | "
              f"completed episodes ({a}) | ({b}) |", "|" + "---|" * 7]  # fmt: skip
     ratios: dict[str, list[float]] = {}
+    cell = lambda v: f"{v:.0f}" if math.isfinite(v) else "none"  # noqa: E731
     for r in mine:
         o = by.get(key(r))
         if o is None:
@@ -971,7 +972,6 @@ def compare(study: Study, other: Study) -> str:
         q = x / y if math.isfinite(x) and math.isfinite(y) else math.nan
         if math.isfinite(q):
             ratios.setdefault(r["mode"], []).append(q)
-        cell = lambda v: f"{v:.0f}" if math.isfinite(v) else "none"  # noqa: E731
         lines.append(f"| {r['mode']} | {r['seed']} | {cell(x)} | {cell(y)} | "
                      f"{_times(q) if math.isfinite(q) else '—'} | {r['completed_episodes']} | "
                      f"{o['completed_episodes']} |")  # fmt: skip

@@ -319,10 +319,9 @@ class ResidualPDQPVectorEnv(PDQPVectorEnv):
         n_hits = hits_k.sum(axis=1).astype(np.float64)
         tracking, sq_sum = gain.sum(axis=0), e2_k.sum(axis=0)
         hit_steps, active_steps = hits_k.any(axis=1).sum(axis=0), active_k.sum(axis=0)
-        hit_joints = n_hits.sum(axis=0)
+        hit_joints, joint_out = n_hits.sum(axis=0), joint_k.sum(axis=0)
         delta_max = np.max(np.where(taken_mask, delta_k, 0.0), axis=0, initial=0.0)
-        cost_rows = np.array([n_hits.sum(axis=0), joint_k.sum(axis=0), np.zeros(n),
-                              (n_hits + joint_k).sum(axis=0)]).T.tolist()  # fmt: skip
+        cost_rows = np.array([hit_joints, joint_out, np.zeros(n), hit_joints + joint_out]).T.tolist()
         results = []
         for j, i in enumerate(rows):
             base = bases[j]
